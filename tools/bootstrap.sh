@@ -42,12 +42,14 @@ fi
 # --- JupyterLab settings for this environment -------------------------------------------
 # JupyterLab 4.6 delivers widget messages on a kernel subshell thread by default; slider
 # callbacks then render off the main thread and show black frames.  Turn that off for
-# everyone who uses this environment.
+# everyone who uses this environment.  The setting belongs to the kernels plugin of
+# apputils-extension (the notebook tracker's schema rejects unknown keys);
+# tests/test_browser.py reads it back from the running server.
 settings="$VENV/share/jupyter/lab/settings"
 mkdir -p "$settings"
 cat > "$settings/overrides.json" <<'JSON'
 {
-  "@jupyterlab/notebook-extension:tracker": {
+  "@jupyterlab/apputils-extension:kernels-settings": {
     "commsOverSubshells": "disabled"
   }
 }
