@@ -1,0 +1,49 @@
+"""nbgrader configuration of the vrmath course (read by every ``nbgrader`` command and by
+the JupyterLab extension when started from the repository root).
+
+Layout: ``solutions/<assignment>/`` is the instructor's source (with solutions and hidden
+tests), ``exercises/<assignment>/`` the student release.  Everything students hand in, the
+autograded notebooks, the feedback and the gradebook live in the grading folder
+``$VRMATH_GRADING_DIR`` (default ``grading/`` here, ignored by git), created when missing.
+"""
+import os
+from pathlib import Path
+
+from vrmath.grading import grading_dir
+from vrmath.grading.feedback import HideHiddenTests
+from nbgrader.preprocessors import GetGrades
+from nbconvert.preprocessors import CSSHTMLHeaderPreprocessor
+
+c = get_config()  # noqa: F821 (injected by traitlets)
+
+ROOT = Path(__file__).resolve().parent
+GRADING = grading_dir(ROOT)   # creates it (nbgrader does not create the db's folder)
+
+c.CourseDirectory.course_id = "vrmath"
+c.CourseDirectory.root = str(ROOT)
+c.CourseDirectory.source_directory = "solutions"
+c.CourseDirectory.release_directory = "exercises"
+c.CourseDirectory.submitted_directory = str(GRADING / "submitted")
+c.CourseDirectory.autograded_directory = str(GRADING / "autograded")
+c.CourseDirectory.feedback_directory = str(GRADING / "feedback")
+c.CourseDirectory.db_url = "sqlite:///" + str(GRADING / "gradebook.db")
+# Stray modules next to a submitted notebook (numpy.py, sitecustomize.py, *.pth, ...) would
+# be imported by the grading kernel instead of the real ones: never copy them.
+c.CourseDirectory.ignore = [
+    ".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback",
+    "*.py", "*.pth", "*.so", "*.pyd", "*.db", "*.sqlite",
+]
+# The course list of the JupyterLab extension needs an exchange folder.
+c.Exchange.root = str(GRADING / "exchange")
+c.Exchange.path_includes_course = True
+
+# An infinite loop must not hold a class's grading hostage.
+c.Execute.timeout = 20
+# Correct code may warn (numba, GimbalLockWarning, ...); stderr would otherwise zero a cell.
+c.IgnorePattern.enabled = True
+c.IgnorePattern.pattern = r"(?m)^.*\b\w*Warning\b"
+# Deleted or metadata-stripped test cells are put back and graded, not silently skipped.
+c.OverwriteCells.add_missing_cells = True
+# Students see their score per cell, the visible tests and the failure messages, never
+# the hidden tests (nor their lines quoted in tracebacks).
+c.GenerateFeedback.preprocessors = [GetGrades, CSSHTMLHeaderPreprocessor, HideHiddenTests]
