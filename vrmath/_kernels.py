@@ -99,10 +99,8 @@ def rotate(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> int:
     for n in range(q.shape[0]):
         w, ux, uy, uz = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
         n2 = w * w + ux * ux + uy * uy + uz * uz
-        if abs(n2 - 1.0) > _UNIT_TOL2:
-            if n2 == n2:
-                return NOT_UNIT_A
-            return NONFINITE
+        if not (abs(n2 - 1.0) <= _UNIT_TOL2):  # written so that NaN fails too
+            return NOT_UNIT_A if n2 == n2 else NONFINITE
         vx, vy, vz = v[n, 0], v[n, 1], v[n, 2]
         tx = 2.0 * (uy * vz - uz * vy)
         ty = 2.0 * (uz * vx - ux * vz)
@@ -125,10 +123,8 @@ def to_matrix(q: np.ndarray, out: np.ndarray) -> int:
     for n in range(q.shape[0]):
         w, x, y, z = q[n, 0], q[n, 1], q[n, 2], q[n, 3]
         n2 = w * w + x * x + y * y + z * z
-        if abs(n2 - 1.0) > _UNIT_TOL2:
-            if n2 == n2:
-                return NOT_UNIT_A
-            return NONFINITE
+        if not (abs(n2 - 1.0) <= _UNIT_TOL2):  # written so that NaN fails too
+            return NOT_UNIT_A if n2 == n2 else NONFINITE
         s = 2.0 / n2
         xx, yy, zz = s * x * x, s * y * y, s * z * z
         xy, xz, yz = s * x * y, s * x * z, s * y * z

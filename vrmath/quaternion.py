@@ -215,7 +215,11 @@ def quat_identity(shape: int | tuple[int, ...] = ()) -> FloatArray:
     Parameters
     ----------
     shape : int or tuple of int
-        Leading shape; the result has shape ``(*shape, 4)``.
+        Leading shape.
+
+    Returns
+    -------
+    ndarray, shape (*shape, 4)
 
     Examples
     --------
@@ -226,8 +230,10 @@ def quat_identity(shape: int | tuple[int, ...] = ()) -> FloatArray:
     if isinstance(shape, (int, np.integer)):
         shape = (int(shape),)
     try:
+        if isinstance(shape, (str, bytes)):
+            raise TypeError
         shape = tuple(int(s) for s in shape)
-    except TypeError:
+    except (TypeError, ValueError):
         raise TypeError(f"shape must be an int or a tuple of ints, got {shape!r}") from None
     if any(s < 0 for s in shape):
         raise ValueError(f"shape must not be negative, got {shape}")
