@@ -74,6 +74,16 @@ def enu_to_yup_vectors(v: ArrayLike) -> NDArray[np.float64]:
 def yup_to_enu_vectors(v: ArrayLike) -> NDArray[np.float64]:
     """Inverse of :func:`enu_to_yup_vectors`.
 
+    Parameters
+    ----------
+    v : array_like, shape (..., 3)
+        Course (Y-up) world vectors.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        ``[east, north, up]``.
+
     Examples
     --------
     >>> yup_to_enu_vectors([1.0, 2.0, 3.0])
@@ -142,6 +152,14 @@ def to_scipy(q: ArrayLike) -> "Rotation":
 
 def from_scipy(rotation: "Rotation") -> NDArray[np.float64]:
     """Unit quaternions ``[w, x, y, z]`` of a scipy ``Rotation`` (single or stack).
+
+    Parameters
+    ----------
+    rotation : scipy.spatial.transform.Rotation
+
+    Returns
+    -------
+    ndarray, shape (4,) or (N, 4)
 
     Examples
     --------
