@@ -1,0 +1,111 @@
+"""Rotation core: vrmath against scipy and numpy-quaternion, in one run, on 1e6 elements.
+
+Prints the best of several repeats for each operation and the ratio peer / vrmath
+(above 1: vrmath is faster), and checks the targets of issue 2:
+faster than scipy on every row; at least as fast as numpy-quaternion on slerp, Euler
+and matrix conversion; within 1.5x of numpy-quaternion on multiply and rotate.
+
+    python benchmarks/bench_core.py            # 1,000,000 elements
+    python benchmarks/bench_core.py --quick    # 10,000 elements, a smoke run
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from typing import Callable
+
+import numpy as np
+
+import vrmath as vm
+
+
+def best_ms(fn: Callable[[], object], repeats: int) -> float:
+    fn()  # warm-up: numba compiles (or loads its cache) on first call
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * min(times)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="10,000 elements, 2 repeats")
+    ap.add_argument("-n", type=int, default=None)
+    args = ap.parse_args()
+    n = args.n or (10_000 if args.quick else 1_000_000)
+    repeats = 2 if args.quick else 7
+
+    import quaternion as npq  # numpy-quaternion
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(0)
+    q = vm.quat_normalize(rng.normal(size=(n, 4)))
+    p = vm.quat_normalize(rng.normal(size=(n, 4)))
+    v = rng.normal(size=(n, 3))
+    t = rng.uniform(size=n)
+    ang = rng.uniform(-np.pi, np.pi, size=(n, 3))
+    ang[:, 1] *= 0.5
+
+    rq, rp = Rotation.from_quat(q[:, [1, 2, 3, 0]]), Rotation.from_quat(p[:, [1, 2, 3, 0]])
+    nq, np_ = npq.from_float_array(q), npq.from_float_array(p)
+    nv = npq.from_vector_part(v)
+
+    def npq_euler_zxy():
+        h = 0.5 * ang
+        z = np.zeros(n)
+        qz = npq.from_float_array(np.stack([np.cos(h[:, 0]), z, z, np.sin(h[:, 0])], -1))
+        qx = npq.from_float_array(np.stack([np.cos(h[:, 1]), np.sin(h[:, 1]), z, z], -1))
+        qy = npq.from_float_array(np.stack([np.cos(h[:, 2]), z, np.sin(h[:, 2]), z], -1))
+        return qz * qx * qy
+
+    def scipy_slerp():
+        rel = (rq.inv() * rp).as_rotvec()
+        return rq * Rotation.from_rotvec(rel * t[:, None])
+
+    rows = [
+        # name, vrmath, scipy, numpy-quaternion, npq target ratio (peer/vrmath >= target)
+        ("multiply", lambda: vm.quat_multiply(q, p), lambda: rq * rp, lambda: nq * np_, 1 / 1.5),
+        ("rotate vectors", lambda: vm.quat_rotate(q, v), lambda: rq.apply(v),
+         lambda: npq.as_vector_part(nq * nv * nq.conjugate()), 1 / 1.5),
+        ("slerp", lambda: vm.slerp(q, p, t), scipy_slerp,
+         lambda: np.slerp_vectorized(nq, np_, t), 1.0),  # ufunc registered by npq
+        ("Euler ZXY -> quat", lambda: vm.euler_to_quat(ang, "ZXY"),
+         lambda: Rotation.from_euler("ZXY", ang), npq_euler_zxy, 1.0),
+        ("quat -> matrix", lambda: vm.quat_to_matrix(q), lambda: rq.as_matrix(),
+         lambda: npq.as_rotation_matrix(nq), 1.0),
+    ]
+
+    print(f"rotation core, {n:,} elements, best of {repeats} (ms); ratio = peer / vrmath")
+    head = f"{'operation':<20}{'vrmath':>9}{'scipy':>9}{'npq':>9}{'scipy/vm':>10}{'npq/vm':>9}  target"
+    print(head)
+    print("-" * len(head) + "-" * 18)
+    ok = True
+    for name, f_vm, f_sp, f_nq, target in rows:
+        t_vm, t_sp, t_nq = best_ms(f_vm, repeats), best_ms(f_sp, repeats), best_ms(f_nq, repeats)
+        r_sp, r_nq = t_sp / t_vm, t_nq / t_vm
+        met = r_sp > 1.0 and r_nq >= target
+        ok &= met
+        want = f"scipy/vm > 1, npq/vm >= {target:.2f}"
+        print(f"{name:<20}{t_vm:9.2f}{t_sp:9.2f}{t_nq:9.2f}{r_sp:10.1f}{r_nq:9.2f}  "
+              f"{want}: {'met' if met else 'NOT MET'}")
+
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import vrmath"], check=True)
+    t_import = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    t_bare = time.perf_counter() - t0
+    print(f"\nimport vrmath: {t_import - t_bare:.2f} s over a bare interpreter (target < 1 s)")
+    if args.quick:
+        print("(quick run: too small for the targets to mean anything)")
+    else:
+        print("all targets met" if ok else "some targets NOT met")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
