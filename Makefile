@@ -15,7 +15,7 @@ setup:
 	@bash tools/bootstrap.sh
 
 lab: setup
-	$(VENV)/bin/jupyter lab --notebook-dir=. lectures/00_index.ipynb
+	$(VENV)/bin/jupyter lab --notebook-dir=. $(if $(filter 0,$(shell id -u)),--allow-root) lectures/00_index.ipynb
 
 test: setup
 	$(PY) -m pytest -n $(PYTEST_WORKERS) -p no:cacheprovider
