@@ -1,0 +1,283 @@
+"""vrmath.viz: scenes render real pictures, react to their controls, and do the right maths.
+
+Pictures are judged by pixel statistics (not blank, not black, not noise, and changed
+by a control); the maths behind the scenes is checked against scipy.
+"""
+from __future__ import annotations
+
+import io
+import os
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from PIL import Image
+from scipy.spatial.transform import Rotation
+
+import vrmath
+from vrmath import viz
+from vrmath.viz import EulerScene, InterpolationScene, frame_stats
+
+SEQS = ["XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX", "xyz", "xzy", "yxz", "yzx", "zxy", "zyx",
+        "XYX", "YZY", "zxz"]
+
+
+def assert_good_frame(img: np.ndarray, what: str) -> dict:
+    """A frame a student can use: mostly background, but a real, smooth picture."""
+    s = frame_stats(img)
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3, what
+    assert 0.3 < s["background"] < 0.97, f"{what}: background fraction {s['background']:.3f}"
+    assert s["black"] < 0.05, f"{what}: {s['black']:.1%} black pixels"
+    assert s["std"] > 10, f"{what}: almost uniform (std {s['std']:.1f})"
+    assert s["roughness"] < 25, f"{what}: looks like noise (roughness {s['roughness']:.1f})"
+    assert s["colors"] > 200, f"{what}: only {s['colors']:.0f} colours"
+    return s
+
+
+def changed_fraction(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.mean(np.abs(a.astype(int) - b.astype(int)).max(axis=2) > 24))
+
+
+# --------------------------------------------------------------------------------------
+# frame statistics themselves
+# --------------------------------------------------------------------------------------
+def test_frame_stats_tell_blank_black_and_noise_apart():
+    rng = np.random.default_rng(0)
+    white = np.full((60, 80, 3), 255, np.uint8)
+    black = np.zeros((60, 80, 3), np.uint8)
+    noise = rng.integers(0, 256, (60, 80, 3), dtype=np.uint8)
+    assert frame_stats(white)["background"] == 1.0 and frame_stats(white)["std"] == 0.0
+    assert frame_stats(black)["black"] == 1.0
+    # uniform noise: E|X - Y| of two greys (means of 3 uniforms) is about 50
+    assert frame_stats(noise)["roughness"] > 40
+    assert frame_stats(noise)["colors"] > 4000
+    with pytest.raises(ValueError, match="img must have shape"):
+        frame_stats(np.zeros((4, 4)))
+
+
+def test_vertex_normals_of_a_closed_surface_point_outwards():
+    import pyvista as pv
+
+    sphere = pv.Sphere(radius=2.0, theta_resolution=24, phi_resolution=24)
+    tri = sphere.faces.reshape(-1, 4)[:, 1:]
+    n = viz.vertex_normals(sphere.points, tri)
+    radial = sphere.points / np.linalg.norm(sphere.points, axis=1, keepdims=True)
+    assert np.all(np.einsum("ij,ij->i", n, radial) > 0.98)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
+    with pytest.raises(ValueError, match="triangles must index points"):
+        viz.vertex_normals(sphere.points, tri + 10_000)
+
+
+# --------------------------------------------------------------------------------------
+# the Euler / quaternion scene
+# --------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def euler():
+    s = EulerScene(window_size=(480, 240))
+    yield s
+    s.close()
+
+
+def test_euler_scene_renders_and_reacts_to_each_euler_slider(euler, tmp_path):
+    euler.set_values(e0=30.0, e1=20.0, e2=10.0, az=0.0, el=90.0, angle=0.0)
+    before = euler.screenshot()
+    assert before.shape == (240, 480, 3)
+    assert_good_frame(before, "Euler scene")
+    Image.fromarray(before).save(tmp_path / "euler.png")
+    for name in ("e0", "e1", "e2"):
+        old = euler.widgets[name].value
+        euler.widgets[name].value = old + 40.0       # the widget's own value setter
+        after = euler.screenshot()
+        assert_good_frame(after, f"Euler scene after {name}")
+        assert changed_fraction(before, after) > 0.01, f"{name} did not change the picture"
+        euler.widgets[name].value = old
+        assert changed_fraction(before, euler.screenshot()) < 0.002, "not back where it was"
+
+
+def test_axis_angle_sliders_move_only_the_right_viewport(euler):
+    euler.set_values(e0=30.0, e1=20.0, e2=10.0, az=0.0, el=90.0, angle=0.0)
+    before = euler.screenshot()
+    euler.widgets["angle"].value = 120.0
+    after = euler.screenshot()
+    w = before.shape[1] // 2
+    assert changed_fraction(before[:, :w], after[:, :w]) < 0.002
+    assert changed_fraction(before[:, w:], after[:, w:]) > 0.01
+
+
+def test_match_reaches_the_euler_target_by_one_rotation(euler):
+    angles_deg = [70.0, -35.0, 120.0]
+    euler.set_values(e0=angles_deg[0], e1=angles_deg[1], e2=angles_deg[2], angle=0.0)
+    euler.widgets["match"].click()
+    axis, angle = euler.axis_angle()
+    target = Rotation.from_euler("YXZ", angles_deg, degrees=True)   # scipy: upper = intrinsic
+    reached = Rotation.from_rotvec(axis * angle)
+    # sliders move in 0.5 degree steps, so the match is within a degree, not exact
+    assert np.degrees((target.inv() * reached).magnitude()) < 1.0
+    assert "off the target" in euler.readouts["qinfo"]
+
+
+def test_gimbal_lock_is_visible_in_the_rings(euler):
+    """At pitch 90 deg the outer and inner rings lie in one plane; elsewhere they do not."""
+    def ring_normal(name):
+        p = np.asarray(euler.meshes[name].points)
+        torus = p[np.linalg.norm(p, axis=1) > 0.5]          # the ring, not its axle
+        return np.linalg.svd(torus - torus.mean(0))[2][-1]  # least-variance direction
+
+    euler.set_values(e0=25.0, e1=90.0, e2=40.0)
+    assert abs(ring_normal("ring0") @ ring_normal("ring2")) > 0.999
+    assert "LOCKED" in euler.readouts["margin"]
+    euler.set_values(e1=45.0)
+    assert abs(ring_normal("ring0") @ ring_normal("ring2")) < 0.8
+    assert "LOCKED" not in euler.readouts["margin"]
+    assert euler.readouts["margin"].startswith("gimbal lock margin: 45.0 deg")
+
+
+def test_update_writes_into_the_same_vtk_arrays(euler):
+    mesh = euler.meshes["quat"]
+    def normals_ptr():
+        return mesh.GetPointData().GetArray("Normals").GetVoidPointer(0)
+
+    nptr = normals_ptr()
+    ptr = mesh.GetPoints().GetData().GetVoidPointer(0)
+    new = np.asarray(mesh.points) + [0.0, 0.5, 0.0]
+    euler.update("quat", new, np.asarray(mesh.point_data["Normals"]))
+    assert mesh is euler.meshes["quat"]
+    assert mesh.GetPoints().GetData().GetVoidPointer(0) == ptr
+    assert normals_ptr() == nptr
+    assert np.allclose(mesh.points, new)
+    with pytest.raises(ValueError, match=r"points must have shape \(\d+, 3\)"):
+        euler.update("quat", new[:10])
+    euler.refresh()
+
+
+def test_show_picks_a_backend(euler, monkeypatch):
+    from IPython.display import Image as IPImage
+
+    monkeypatch.delenv("VRMATH_VIZ_BACKEND", raising=False)
+    static = euler.show()                       # no kernel in pytest: a static PNG
+    assert isinstance(static, IPImage) and static.data[:8] == b"\x89PNG\r\n\x1a\n"
+    monkeypatch.setenv("VRMATH_VIZ_BACKEND", "widget")
+    box = euler.show()
+    image = box.children[0]
+    assert image.format == "jpeg" and "vrmath-scene" in image._dom_classes
+    with pytest.raises(ValueError, match="backend must be one of"):
+        euler.show("trame")
+
+
+def test_live_image_follows_the_slider(euler):
+    box = euler.widget()
+    image = box.children[0]
+    frames = []
+    for v in (0.0, 60.0):
+        euler.widgets["e0"].value = v
+        frames.append(np.asarray(Image.open(io.BytesIO(image.value)).convert("RGB")))
+    assert_good_frame(frames[1], "live JPEG frame")
+    assert changed_fraction(frames[0], frames[1]) > 0.01
+
+
+def test_export_html_is_self_contained(euler, tmp_path):
+    path = tmp_path / "scene.html"
+    euler.export_html(path)
+    html = path.read_text(errors="replace")
+    assert path.stat().st_size > 100_000 and "vtk" in html.lower()
+    import re
+
+    assert not re.findall(r"<(?:script|link)[^>]+(?:src|href)=[\"']https?://", html)
+
+
+def test_bad_sequence_is_refused():
+    with pytest.raises(ValueError, match="seq must be three axis letters"):
+        EulerScene(seq="XXY")
+
+
+# --------------------------------------------------------------------------------------
+# the maths the scenes show, against scipy
+# --------------------------------------------------------------------------------------
+angle = st.floats(-np.pi, np.pi, allow_nan=False)
+
+
+@settings(max_examples=60)
+@given(a=st.tuples(angle, angle, angle), seq=st.sampled_from(SEQS))
+def test_gimbal_rings_compose_to_the_euler_rotation(a, seq):
+    rings = viz.gimbal_orientations(a, seq)
+    assert np.allclose(vrmath.quat_norm(rings), 1.0)
+    # the innermost ring carries the object: it is the whole Euler rotation (scipy)
+    R = Rotation.from_euler(seq, a).as_matrix()
+    assert np.allclose(vrmath.quat_to_matrix(rings[2]), R, atol=1e-9)
+    # the outermost ring turns about a fixed world axis by one of the angles
+    if seq.isupper():
+        outer = Rotation.from_euler(seq[0], a[0])
+    else:
+        outer = Rotation.from_euler(seq[2], a[2])
+    assert np.allclose(vrmath.quat_to_matrix(rings[0]), outer.as_matrix(), atol=1e-9)
+
+
+@settings(max_examples=60)
+@given(az=angle, el=st.floats(-np.pi / 2, np.pi / 2))
+def test_axis_from_angles_is_a_unit_vector_with_that_elevation(az, el):
+    u = viz.axis_from_angles(az, el)
+    assert np.isclose(np.linalg.norm(u), 1.0)
+    assert np.isclose(u[1], np.sin(el), atol=1e-12)
+    assert np.isclose(np.hypot(u[0], u[2]), np.cos(el), atol=1e-12)
+
+
+def test_slerp_nose_path_is_a_circle_about_one_axis_at_constant_speed_and_euler_is_not():
+    q0 = vrmath.euler_to_quat([-0.9, 0.15, 0.0], "YXZ")
+    q1 = vrmath.euler_to_quat([2.2, 1.05, 1.3], "YXZ")
+    t = np.linspace(0, 1, 41)
+    paths = viz.interpolation_paths(q0, q1, t, "YXZ")
+    total = (vrmath.to_scipy(q0).inv() * vrmath.to_scipy(q1)).magnitude()
+    for m, q in paths.items():
+        assert np.allclose(vrmath.quat_to_matrix(q[0]), vrmath.to_scipy(q0).as_matrix())
+        assert np.allclose(vrmath.quat_to_matrix(q[-1]), vrmath.to_scipy(q1).as_matrix())
+    nose = {m: vrmath.quat_rotate(q, [0.0, 0.0, -1.0]) for m, q in paths.items()}
+    # slerp turns about one fixed world axis (that of q1 q0*): the nose moves on a circle
+    # about that axis, so its points lie in a plane perpendicular to it.
+    axis = Rotation.from_matrix(vrmath.to_scipy(q1).as_matrix()
+                                @ vrmath.to_scipy(q0).as_matrix().T).as_rotvec()
+    for m in ("slerp", "nlerp"):
+        assert np.ptp(nose[m] @ axis) < 1e-9, m
+        centred = nose[m] - nose[m].mean(axis=0)
+        assert np.linalg.svd(centred, compute_uv=False)[2] < 1e-9
+    # linear Euler-angle interpolation leaves that plane
+    centred = nose["Euler"] - nose["Euler"].mean(axis=0)
+    assert np.linalg.svd(centred, compute_uv=False)[2] > 0.02
+    _, w = viz.angular_speed(paths["slerp"], t)
+    assert np.allclose(w, total, rtol=1e-6)
+    _, wn = viz.angular_speed(paths["nlerp"], t)
+    assert wn.max() / wn.min() > 1.2 and wn[len(wn) // 2] > w[0]    # fastest in the middle
+    with pytest.raises(ValueError, match="t must be increasing"):
+        viz.angular_speed(paths["slerp"], t[::-1])
+
+
+# --------------------------------------------------------------------------------------
+# the interpolation scene
+# --------------------------------------------------------------------------------------
+def test_interpolation_scene_renders_and_follows_t(tmp_path):
+    s = InterpolationScene(window_size=(450, 300))
+    try:
+        s.set_values(t=0.1)
+        a = s.screenshot()
+        assert_good_frame(a, "interpolation scene")
+        Image.fromarray(a).save(tmp_path / "interp.png")
+        s.widgets["t"].value = 0.8
+        b = s.screenshot()
+        assert_good_frame(b, "interpolation scene at t = 0.8")
+        assert changed_fraction(a, b) > 0.005
+        assert s.readouts["t"] == "t = 0.80"
+        # the markers sit on the sphere where each method's nose points
+        now = s.orientations(0.8)
+        for r, m in zip((1.0, 1.025, 1.05), now):
+            centre = np.asarray(s.meshes[f"now_{m}"].points).mean(axis=0)
+            assert np.allclose(centre, r * vrmath.quat_rotate(now[m], [0, 0, -1]), atol=1e-3)
+    finally:
+        s.close()
+
+
+def test_png_export_for_static_pages(euler, tmp_path):
+    path = tmp_path / "frame.png"
+    euler.save_png(path)
+    img = np.asarray(Image.open(path).convert("RGB"))
+    assert img.shape == (240, 480, 3) and os.path.getsize(path) > 5_000
+    assert_good_frame(img, "saved PNG")

@@ -1,0 +1,455 @@
+"""The one way the course builds an interactive 3-D scene: :class:`Scene`.
+
+A scene holds a pyvista plotter (always offscreen), named meshes and named ipywidgets
+controls.  Controls change the meshes **in place** (points and normals, never a rebuild)
+and the plotter renders a new frame.  How the frame reaches the reader depends on where
+the scene is shown (:meth:`Scene.show`):
+
+``"widget"``
+    In a live Jupyter kernel: an ``ipywidgets.Image`` fed with offscreen screenshots,
+    with the controls beside it.  Measured at about 100 ms from slider to pixels, and it
+    works with OSMesa (no display, no GPU, no trame server).
+``"static"``
+    Without a kernel (nbconvert slides, GitHub, a script): one PNG of the current frame.
+``export_html(path)``
+    A self-contained vtk.js page, rotatable with the mouse, no server needed.
+
+The backend of :meth:`Scene.show` is chosen by its argument, else by the environment
+variable ``VRMATH_VIZ_BACKEND`` (``widget``/``static``), else automatically.
+"""
+from __future__ import annotations
+
+import io
+import os
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .._validate import as_float_array, check_finite
+
+__all__ = ["Scene", "in_kernel", "frame_stats", "vertex_normals", "BACKENDS"]
+
+#: Readout positions by name, as fractions of the viewport (x, y of the text's corner).
+_TEXT_POSITIONS = {"upper_left": (0.015, 0.94), "lower_left": (0.015, 0.02),
+                   "upper_right": (0.6, 0.94), "lower_right": (0.6, 0.02)}
+
+#: Backends :meth:`Scene.show` understands.
+BACKENDS = ("widget", "static")
+
+
+def _setup_offscreen() -> Any:
+    """Import pyvista for offscreen use; OSMesa unless the caller chose a GL window."""
+    # Without a display the VTK wheel may try X first and crash the kernel: pin the
+    # offscreen window before VTK creates one.
+    os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
+    import pyvista as pv
+
+    pv.OFF_SCREEN = True
+    return pv
+
+
+def in_kernel() -> bool:
+    """True inside a running IPython kernel (a notebook), where widgets can be shown."""
+    try:
+        from IPython import get_ipython
+    except ImportError:  # pragma: no cover - IPython comes with ipywidgets
+        return False
+    ip = get_ipython()
+    return ip is not None and getattr(ip, "kernel", None) is not None
+
+
+def vertex_normals(points: ArrayLike, triangles: ArrayLike) -> NDArray[np.float64]:
+    """Area-weighted unit vertex normals of a triangle mesh.
+
+    Parameters
+    ----------
+    points : array_like, shape (n, 3)
+        Vertex positions.
+    triangles : array_like of int, shape (m, 3)
+        Vertex indices of each triangle, counter-clockwise seen from outside.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        Unit normals; a vertex that belongs to no triangle (or only to degenerate ones)
+        gets ``[0, 0, 0]``.
+
+    Examples
+    --------
+    >>> vertex_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    array([[0., 0., 1.],
+           [0., 0., 1.],
+           [0., 0., 1.]])
+    """
+    p = as_float_array(points, "points", last=3)
+    check_finite(p, "points")
+    tri = np.asarray(triangles)
+    if tri.ndim != 2 or tri.shape[1] != 3 or not np.issubdtype(tri.dtype, np.integer):
+        raise ValueError(f"triangles must be integers of shape (m, 3), got {tri.dtype} {tri.shape}")
+    if tri.size and (tri.min() < 0 or tri.max() >= len(p)):
+        raise ValueError(f"triangles must index points 0..{len(p) - 1}, got {tri.min()}..{tri.max()}")
+    # The cross product's length is twice the area: summing it weights by area.
+    fn = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
+    n = np.zeros_like(p)
+    for c in range(3):
+        for k in range(3):
+            n[:, c] += np.bincount(tri[:, k], weights=fn[:, c], minlength=len(p))
+    length = np.linalg.norm(n, axis=1, keepdims=True)
+    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+
+
+def frame_stats(img: ArrayLike, background: ArrayLike | None = None) -> dict[str, float]:
+    """Pixel statistics that tell a good frame from a blank, black or noisy one.
+
+    Parameters
+    ----------
+    img : array_like, shape (h, w, 3) or (h, w, 4)
+        RGB(A) pixels, 0..255.
+    background : array_like, shape (3,), optional
+        Background colour; default: the most common colour in the frame.
+
+    Returns
+    -------
+    dict
+        ``background``: fraction of pixels within 8 levels of the background colour;
+        ``black``: fraction of pixels darker than 10 in every channel;
+        ``std``: standard deviation of the grey levels;
+        ``roughness``: mean absolute grey difference between horizontal neighbours
+        (a rendered scene is mostly smooth, about 1-10; uniform noise gives about 85);
+        ``colors``: number of distinct colours.
+
+    Examples
+    --------
+    >>> img = np.zeros((4, 4, 3), np.uint8); img[:, 2:] = 255
+    >>> s = frame_stats(img)
+    >>> s["black"], s["background"]
+    (0.5, 0.5)
+    """
+    a = np.asarray(img)
+    if a.ndim != 3 or a.shape[2] not in (3, 4):
+        raise ValueError(f"img must have shape (h, w, 3) or (h, w, 4), got {a.shape}")
+    rgb = a[..., :3].astype(np.int32)
+    flat = rgb.reshape(-1, 3)
+    if background is None:
+        keys = flat[:, 0] * 65536 + flat[:, 1] * 256 + flat[:, 2]
+        vals, counts = np.unique(keys, return_counts=True)
+        k = int(vals[np.argmax(counts)])
+        bg = np.array([k // 65536, (k // 256) % 256, k % 256])
+        ncolors = len(vals)
+    else:
+        bg = np.asarray(background, dtype=np.int32)
+        ncolors = len(np.unique(flat[:, 0] * 65536 + flat[:, 1] * 256 + flat[:, 2]))
+    grey = rgb.mean(axis=2)
+    return {
+        "background": float(np.mean(np.abs(flat - bg).max(axis=1) <= 8)),
+        "black": float(np.mean(flat.max(axis=1) < 10)),
+        "std": float(grey.std()),
+        "roughness": float(np.abs(np.diff(grey, axis=1)).mean()),
+        "colors": float(ncolors),
+    }
+
+
+def encode_png(img: NDArray[np.uint8], compress_level: int = 1) -> bytes:
+    """PNG bytes of an RGB array; low compression because every frame is fresh."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(img)).save(buf, format="PNG", compress_level=compress_level)
+    return buf.getvalue()
+
+
+def encode_jpeg(img: NDArray[np.uint8], quality: int = 90) -> bytes:
+    """JPEG bytes of an RGB array, for live frames."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(img)).save(buf, format="JPEG", quality=quality)
+    return buf.getvalue()
+
+
+class Scene:
+    """A pyvista plotter with named meshes and ipywidgets controls that update them in place.
+
+    Subclasses build their meshes and controls in ``__init__`` with :meth:`add_mesh` and
+    :meth:`add_control`, and implement :meth:`apply`, which reads the controls' values
+    and moves the meshes with :meth:`update`.  Any change of a control calls
+    :meth:`refresh`: ``apply``, render, and (when shown live) a new image.
+
+    Parameters
+    ----------
+    shape : (int, int)
+        Rows and columns of viewports.
+    window_size : (int, int)
+        Width and height of the rendered frame in pixels.
+    background : color
+        Background colour of every viewport.
+    **plotter_kw
+        Passed to ``pyvista.Plotter`` (``groups``, ``row_weights``, ``col_weights`` ...).
+
+    Attributes
+    ----------
+    plotter : pyvista.Plotter
+        The offscreen plotter.
+    meshes : dict of str to pyvista.PolyData
+        The scene's meshes by name; :meth:`update` writes into these very objects.
+    actors : dict of str to vtk actor
+    widgets : dict of str to ipywidgets.Widget
+        The controls by name, in the order they are shown.
+    readouts : dict of str to str
+        The current text of each readout (also drawn into the frame).
+
+    Examples
+    --------
+    >>> import pyvista as pv
+    >>> s = Scene(window_size=(120, 90))
+    >>> _ = s.add_mesh("ball", pv.Sphere(), color="tomato")
+    >>> s.screenshot().shape
+    (90, 120, 3)
+    >>> s.close()
+    """
+
+    def __init__(self, shape: tuple[int, int] = (1, 1), window_size: tuple[int, int] = (800, 500),
+                 background: Any = "white", **plotter_kw: Any) -> None:
+        pv = _setup_offscreen()
+        self._pv = pv
+        self.shape = tuple(int(v) for v in shape)
+        self.window_size = tuple(int(v) for v in window_size)
+        self.plotter = pv.Plotter(off_screen=True, shape=self.shape, window_size=self.window_size,
+                                  border=False, **plotter_kw)
+        self.plotter.set_background(background)
+        self.meshes: dict[str, Any] = {}
+        self.actors: dict[str, Any] = {}
+        self.widgets: dict[str, Any] = {}
+        self.readouts: dict[str, str] = {}
+        self._text_actors: dict[str, Any] = {}
+        self._image = None
+        self._frames = 0
+        self._suspended = False
+
+    # ---- building ------------------------------------------------------------------
+    def subplot(self, row: int, col: int = 0) -> None:
+        """Make viewport ``(row, col)`` the one that meshes and texts are added to."""
+        self.plotter.subplot(row, col)
+
+    def add_mesh(self, name: str, mesh: Any, *, normals: bool = True, **kwargs: Any) -> Any:
+        """Add ``mesh`` under ``name`` to the current viewport; returns the actor.
+
+        With ``normals=True`` the mesh gets point normals (kept in ``point_data["Normals"]``)
+        and Gouraud shading that reads them, so :meth:`update` can move points and normals
+        together.  (pyvista's ``smooth_shading=True`` would render a copy whose normals
+        never change.)  Other keyword arguments go to ``pyvista.Plotter.add_mesh``.
+        """
+        if name in self.meshes:
+            raise ValueError(f"name must be new, but a mesh called {name!r} exists")
+        if normals and mesh.n_cells and "Normals" not in mesh.point_data:
+            mesh = mesh.compute_normals(cell_normals=False, split_vertices=False)
+        kwargs.setdefault("smooth_shading", False)
+        actor = self.plotter.add_mesh(mesh, name=name, reset_camera=False, **kwargs)
+        if normals and "Normals" in mesh.point_data:
+            mesh.point_data.active_normals_name = "Normals"
+            actor.prop.interpolation = "gouraud"
+        self.meshes[name] = mesh
+        self.actors[name] = actor
+        return actor
+
+    def add_control(self, name: str, widget: Any) -> Any:
+        """Register an ipywidgets control; a change of its value refreshes the scene."""
+        if name in self.widgets:
+            raise ValueError(f"name must be new, but a control called {name!r} exists")
+        self.widgets[name] = widget
+        if hasattr(widget, "value"):
+            widget.observe(lambda change: self.refresh(), names="value")
+        return widget
+
+    def add_readout(self, name: str, text: str = "", position: Any = "upper_left",
+                    font_size: int = 11, color: Any = "black") -> None:
+        """A line of text drawn into the current viewport, set with :meth:`set_readout`."""
+        # Corner annotations rescale with the window and share one actor per viewport;
+        # a plain text actor at a viewport position keeps each readout separate.
+        where = _TEXT_POSITIONS.get(position, position)
+        self._text_actors[name] = self.plotter.add_text(
+            text, position=where, font_size=font_size, color=color, name=name, viewport=True)
+        self.readouts[name] = text
+
+    def set_readout(self, name: str, text: str, color: Any = None) -> None:
+        """Change the text (and optionally the colour) of a readout."""
+        actor = self._text_actors[name]
+        actor.SetInput(text)
+        if color is not None:
+            actor.prop.color = color
+        self.readouts[name] = text
+
+    # ---- changing ------------------------------------------------------------------
+    def update(self, name: str, points: ArrayLike | None = None,
+               normals: ArrayLike | None = None, *, recompute_normals: bool = False) -> None:
+        """Change a mesh's points and normals in place (same VTK arrays, no rebuild).
+
+        Parameters
+        ----------
+        name : str
+            The mesh.
+        points : array_like, shape (n, 3), optional
+            New vertex positions (``n`` = the mesh's number of points).
+        normals : array_like, shape (n, 3), optional
+            New unit normals.
+        recompute_normals : bool
+            Compute area-weighted normals from the new points (for deforming meshes of
+            triangles) instead of passing them.
+        """
+        mesh = self.meshes[name]
+        if points is not None:
+            p = as_float_array(points, "points", last=3)
+            if p.shape != (mesh.n_points, 3):
+                raise ValueError(f"points must have shape ({mesh.n_points}, 3) for mesh "
+                                 f"{name!r}, got {p.shape}")
+            mesh.points[:] = p
+            mesh.GetPoints().Modified()
+        if recompute_normals:
+            normals = vertex_normals(mesh.points, self._triangles(name))
+        if normals is not None:
+            n = as_float_array(normals, "normals", last=3)
+            if "Normals" not in mesh.point_data or n.shape != (mesh.n_points, 3):
+                raise ValueError(f"normals must have shape ({mesh.n_points}, 3) and mesh "
+                                 f"{name!r} must have been added with normals=True")
+            mesh.point_data["Normals"][:] = n
+            mesh.point_data["Normals"].VTKObject.Modified()
+        mesh.Modified()
+
+    def _triangles(self, name: str) -> NDArray[np.int64]:
+        cache = getattr(self, "_tri_cache", None)
+        if cache is None:
+            cache = self._tri_cache = {}
+        if name not in cache:
+            mesh = self.meshes[name]
+            if not mesh.is_all_triangles:
+                raise ValueError(f"mesh {name!r} must be all triangles to recompute normals")
+            cache[name] = mesh.faces.reshape(-1, 4)[:, 1:].astype(np.int64)
+        return cache[name]
+
+    def apply(self) -> None:
+        """Read the controls and move the meshes (subclasses override this)."""
+
+    def refresh(self) -> None:
+        """Apply the controls, render, and push the new frame to the live image if shown."""
+        if self._suspended:
+            return
+        self.apply()
+        self.plotter.render()
+        self._frames += 1
+        if self._image is not None:
+            # JPEG: it encodes several times faster than PNG, and a live frame is
+            # replaced within a fraction of a second anyway.
+            self._image.value = encode_jpeg(self.screenshot())
+
+    def set_values(self, **values: Any) -> None:
+        """Set several controls at once with a single refresh, e.g. ``set_values(t=0.5)``."""
+        self._suspended = True
+        try:
+            for k, v in values.items():
+                if k not in self.widgets:
+                    raise KeyError(f"no control {k!r}; controls are {list(self.widgets)}")
+                self.widgets[k].value = v
+        finally:
+            self._suspended = False
+        self.refresh()
+
+    # ---- output --------------------------------------------------------------------
+    def screenshot(self) -> NDArray[np.uint8]:
+        """The current frame as an RGB array of shape ``(height, width, 3)``, uint8.
+
+        It reads the last rendered frame: call :meth:`refresh` (or change a control)
+        after moving meshes by hand with :meth:`update`.
+        """
+        img = self.plotter.screenshot(return_img=True, transparent_background=False)
+        return np.asarray(img)[..., :3]
+
+    def png(self) -> bytes:
+        """The current frame as PNG bytes."""
+        return encode_png(self.screenshot(), compress_level=6)
+
+    def save_png(self, path: str | os.PathLike) -> None:
+        """Write the current frame to a PNG file."""
+        with open(path, "wb") as f:
+            f.write(self.png())
+
+    def export_html(self, path: str | os.PathLike) -> None:
+        """Write a self-contained vtk.js page of the current frame, rotatable, no server."""
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self.plotter.trame.export_html(os.fspath(path))
+
+    def controls(self) -> Any:
+        """The controls laid out in a box (two columns when there are many)."""
+        import ipywidgets as w
+
+        items = list(self.widgets.values())
+        if len(items) > 4:
+            half = (len(items) + 1) // 2
+            return w.HBox([w.VBox(items[:half]), w.VBox(items[half:])])
+        return w.VBox(items)
+
+    def widget(self) -> Any:
+        """The live view: an ``ipywidgets.Image`` of the frame above the controls."""
+        import ipywidgets as w
+
+        if self._image is None:
+            self.apply()
+            self._image = w.Image(value=encode_jpeg(self.screenshot()), format="jpeg",
+                                  width=self.window_size[0], height=self.window_size[1])
+            self._image.add_class("vrmath-scene")
+        return w.VBox([self._image, self.controls()])
+
+    def show(self, backend: str | None = None) -> Any:
+        """Show the scene: the live widget in a kernel, else a static PNG.
+
+        Parameters
+        ----------
+        backend : {"widget", "static"}, optional
+            Default: ``$VRMATH_VIZ_BACKEND`` if set, else ``"widget"`` in a running
+            kernel and ``"static"`` elsewhere.
+
+        Returns
+        -------
+        ipywidgets.VBox or IPython.display.Image
+            Display it (the last expression of a notebook cell is displayed).
+        """
+        backend = backend or os.environ.get("VRMATH_VIZ_BACKEND") or (
+            "widget" if in_kernel() else "static")
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if backend == "widget":
+            return self.widget()
+        from IPython.display import Image
+
+        self.apply()
+        return Image(data=self.png(), format="png", width=self.window_size[0])
+
+    def close(self) -> None:
+        """Release the plotter (and its OpenGL context)."""
+        self.plotter.close()
+
+    def __repr__(self) -> str:
+        return (f"<{type(self).__name__} {self.window_size[0]}x{self.window_size[1]} "
+                f"meshes={list(self.meshes)} controls={list(self.widgets)}>")
+
+
+def rigid(points: NDArray[np.float64], q: ArrayLike,
+          offset: ArrayLike = (0.0, 0.0, 0.0)) -> NDArray[np.float64]:
+    """Rotate body points by orientation ``q`` (body -> world) and move them by ``offset``."""
+    from ..quaternion import quat_rotate
+
+    return quat_rotate(q, points) + np.asarray(offset, dtype=np.float64)
+
+
+def slider(description: str, value: float, lo: float, hi: float, step: float = 1.0,
+           **kwargs: Any) -> Any:
+    """A float slider with a readable, wide description."""
+    import ipywidgets as w
+
+    return w.FloatSlider(value=value, min=lo, max=hi, step=step, description=description,
+                         continuous_update=True, style={"description_width": "initial"},
+                         layout=w.Layout(width="420px"), **kwargs)
+
