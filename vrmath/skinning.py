@@ -1,0 +1,878 @@
+"""Vertex blending (skinning): linear blend skinning and dual-quaternion skinning.
+
+A skinned vertex follows several bones at once.  With bone ``i`` at its current world
+transform ``B_i(t)`` and its bind-pose transform ``M_i`` (so ``M_i^-1`` takes the mesh
+from model space into the bone's own frame), a vertex ``p`` with weights ``w_i``
+(non-negative, summing to one) goes to
+
+* **linear blend skinning (LBS)**: ``u(t) = sum_i w_i B_i(t) M_i^-1 p``, i.e. the
+  weighted *matrix* ``sum_i w_i T_i`` applied to ``p``, with ``T_i = B_i(t) M_i^-1``;
+* **dual-quaternion skinning (DQS)**: the unit dual quaternions ``q_i`` of the rigid
+  ``T_i`` are blended, ``q = sum_i w_i q_i / |sum_i w_i q_i|``, and ``q`` moves ``p``.
+
+A weighted sum of rotation matrices is not a rotation: under a twist of ``theta`` a
+vertex weighted 50/50 between two bones is pulled towards the axis, to radius
+``r cos(theta/2)`` (the *candy-wrapper* collapse; at 180 degrees the arm pinches to a
+point).  A normalised sum of unit dual quaternions is always a rigid motion, so DQS keeps
+the radius and the volume.  Because ``q`` and ``-q`` are the same motion but not the same
+summand, DQS first flips each bone's dual quaternion into the hemisphere of the vertex's
+most heavily weighted bone (the sign correction of Kavan et al., 2008).
+
+Conventions: every ``bone_transforms`` array has shape ``(B, 4, 4)`` and holds
+``T_i = B_i(t) M_i^-1`` acting on column vectors ``[x, y, z, 1]``.  Weights come either
+**dense**, an array ``(V, B)``, or **sparse** as a tuple ``(indices, weights)`` of
+arrays ``(V, K)`` (or a :class:`SparseWeights`): vertex ``v`` is influenced by bones ``indices[v, k]`` with weights
+``weights[v, k]`` (the layout of glTF's ``JOINTS_0``/``WEIGHTS_0``).  Zero weights are
+ignored, so padding entries may carry any valid bone index.
+
+The per-vertex loops are numba kernels (:func:`vrmath._kernels.kernel`); they check the
+weights while they blend, and on a problem the caller explains it with
+:func:`validate_weights`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._kernels import kernel
+from ._validate import as_float_array, check_finite, check_unit
+from .dualquat import _dq, dq_from_rt, dq_transform_points
+from .quaternion import quat_from_matrix, quat_identity, quat_rotate, quat_to_matrix
+
+__all__ = [
+    "SparseWeights",
+    "linear_blend_skinning",
+    "dual_quaternion_skinning",
+    "validate_weights",
+    "forward_kinematics",
+    "bind_pose",
+    "skinning_transforms",
+    "rigid_bone_dual_quaternions",
+    "TwoBoneArm",
+    "two_bone_arm",
+    "candy_wrapper_table",
+    "WEIGHT_SUM_TOL",
+    "RIGID_TOL",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Largest accepted ``|sum_i w_i - 1|`` for one vertex's weights.
+WEIGHT_SUM_TOL = 1e-6
+
+#: Largest accepted deviation of a bone matrix's singular values from 1 (and of the
+#: departure from orthogonality) before DQS refuses it as scaled or sheared.  Looser
+#: than :data:`vrmath._validate.ORTHO_TOL` because glTF stores matrices in float32.
+RIGID_TOL = 1e-5
+
+# return codes of the kernels below
+_OK, _NEGATIVE, _BAD_SUM, _BAD_INDEX, _NONFINITE, _ZERO_BLEND = 0, 1, 2, 3, 4, 5
+
+
+class SparseWeights(NamedTuple):
+    """Per-vertex bone influences: ``indices (V, K)`` into the bones, ``weights (V, K)``."""
+
+    indices: NDArray[np.int64]
+    weights: FloatArray
+
+
+# --------------------------------------------------------------------------------------
+# weights
+# --------------------------------------------------------------------------------------
+def _as_weights(weights: Any, n_vertices: int | None, n_bones: int | None,
+                name: str = "weights") -> tuple[NDArray[np.int64], FloatArray, bool]:
+    """(indices, weights, dense?) as C-contiguous arrays, with shapes checked."""
+    # a tuple is the sparse pair; a list or an array is a dense matrix (a nested list of
+    # two rows would otherwise be ambiguous)
+    if isinstance(weights, tuple):
+        if len(weights) != 2:
+            raise ValueError(
+                f"{name}: sparse weights must be a pair (indices, weights), got a tuple of "
+                f"{len(weights)} items"
+            )
+        idx_raw, w_raw = weights
+        idx = np.asarray(idx_raw)
+        if idx.dtype.kind not in "iu":
+            if idx.dtype.kind == "f" and idx.size and np.all(np.isfinite(idx)) \
+                    and np.all(idx == np.round(idx)):
+                idx = idx.astype(np.int64)
+            elif idx.size:
+                raise TypeError(
+                    f"{name}: bone indices must be integers, got dtype {idx.dtype}"
+                )
+        w = as_float_array(w_raw, f"{name} (the weights of the (indices, weights) pair)")
+        if idx.ndim != 2 or w.shape != idx.shape:
+            raise ValueError(
+                f"{name}: sparse weights must be a pair (indices, weights) of arrays of the "
+                f"same shape (V, K), got indices {idx.shape} and weights {w.shape}"
+            )
+        dense = False
+    else:
+        w = as_float_array(weights, name)
+        if w.ndim != 2:
+            raise ValueError(
+                f"{name} must be dense weights of shape (V, B) or a pair (indices, weights) "
+                f"of shape (V, K), got an array of shape {w.shape}"
+            )
+        idx = np.broadcast_to(np.arange(w.shape[1], dtype=np.int64), w.shape)
+        dense = True
+        if n_bones is not None and w.shape[1] != n_bones:
+            raise ValueError(
+                f"{name} must have shape (V, B) = ({w.shape[0]}, {n_bones}) with one column "
+                f"per bone ({n_bones} bone transforms), got shape {w.shape}"
+            )
+    if n_vertices is not None and w.shape[0] != n_vertices:
+        raise ValueError(
+            f"{name} must have one row per vertex ({n_vertices} vertices), got {w.shape[0]} "
+            f"rows (shape {w.shape})"
+        )
+    return idx.astype(np.int64, copy=False), np.ascontiguousarray(w), dense
+
+
+def validate_weights(weights: Any, n_bones: int | None = None, *, renormalize: bool = False,
+                     tol: float = WEIGHT_SUM_TOL, name: str = "weights") -> Any:
+    """Check skinning weights: finite, non-negative, valid bones, rows summing to one.
+
+    Parameters
+    ----------
+    weights : array_like (V, B), or pair ``(indices (V, K), weights (V, K))``
+        Dense or sparse weights (see the module docstring).
+    n_bones : int, optional
+        Number of bones; dense weights must have this many columns and sparse indices
+        must lie in ``[0, n_bones)``.
+    renormalize : bool, default False
+        If True, divide each row by its sum instead of rejecting sums other than one
+        (rows summing to zero are still rejected: such a vertex follows no bone).
+    tol : float
+        Accepted ``|sum - 1|`` when not renormalising.
+    name : str
+        Name used in error messages.
+
+    Returns
+    -------
+    ndarray (V, B) or SparseWeights
+        The weights in the form they came in (float64, renormalised if asked).
+
+    Raises
+    ------
+    ValueError
+        For NaN, negative weights, rows not summing to one, bone indices out of range.
+
+    Examples
+    --------
+    >>> validate_weights([[0.5, 0.5], [1.0, 0.0]])
+    array([[0.5, 0.5],
+           [1. , 0. ]])
+    >>> validate_weights([[2.0, 2.0]], renormalize=True)
+    array([[0.5, 0.5]])
+    """
+    idx, w, dense = _as_weights(weights, None, n_bones, name)
+    check_finite(w, name)
+    neg = w < 0
+    if neg.any():
+        v, k = np.argwhere(neg)[0]
+        raise ValueError(
+            f"{name} must be non-negative, but vertex {v} has weight {w[v, k]:.6g} "
+            f"for bone {idx[v, k]}"
+        )
+    used = w != 0
+    if n_bones is not None and not dense:
+        bad = used & ((idx < 0) | (idx >= n_bones))
+        if bad.any():
+            v, k = np.argwhere(bad)[0]
+            raise ValueError(
+                f"{name}: bone index out of range: vertex {v} refers to bone {idx[v, k]}, but "
+                f"there are {n_bones} bones (valid indices 0..{n_bones - 1})"
+            )
+    s = w.sum(axis=1)
+    if renormalize:
+        if np.any(s <= 0):
+            v = int(np.argmin(s > 0))
+            raise ValueError(
+                f"{name}: vertex {v} has all weights zero, so it follows no bone and cannot "
+                "be renormalised"
+            )
+        w = w / s[:, None]
+    else:
+        off = np.abs(s - 1.0)
+        if np.any(off > tol):
+            v = int(np.argmax(off))
+            raise ValueError(
+                f"{name}: the weights of each vertex must sum to 1 (within {tol:g}), but vertex "
+                f"{v} sums to {s[v]:.9g}; pass renormalize=True to divide by the sums"
+            )
+    return w if dense else SparseWeights(np.ascontiguousarray(idx), w)
+
+
+def _weights_problem(idx: np.ndarray, w: np.ndarray, dense: bool, n_bones: int,
+                     name: str) -> None:
+    """Explain a kernel's weight complaint with the detailed message of validate_weights."""
+    validate_weights(w if dense else (idx, w), n_bones, name=name)
+    raise ValueError(f"{name} are not valid skinning weights")  # pragma: no cover
+
+
+# --------------------------------------------------------------------------------------
+# bone transforms
+# --------------------------------------------------------------------------------------
+def _bones(bone_transforms: ArrayLike, name: str = "bone_transforms") -> FloatArray:
+    T = as_float_array(bone_transforms, name, last2=(4, 4))
+    if T.ndim != 3:
+        raise ValueError(f"{name} must have shape (B, 4, 4), got shape {T.shape}")
+    check_finite(T, name)
+    bottom = np.abs(T[:, 3, :] - [0.0, 0.0, 0.0, 1.0]).max(axis=1, initial=0.0)
+    if np.any(bottom > 1e-9):
+        b = int(np.argmax(bottom))
+        raise ValueError(
+            f"{name}[{b}] must be an affine transform with bottom row [0, 0, 0, 1], got "
+            f"{T[b, 3].tolist()}"
+        )
+    return np.ascontiguousarray(T)
+
+
+def rigid_bone_dual_quaternions(bone_transforms: ArrayLike, *, tol: float = RIGID_TOL,
+                                name: str = "bone_transforms") -> FloatArray:
+    """Unit dual quaternions ``(B, 8)`` of rigid bone matrices; scale or shear is an error.
+
+    The rotation part must have all singular values within ``tol`` of 1 and determinant
+    +1; it is then orthonormalised (nearest rotation, from the SVD) so that float32
+    rounding in file data does not reach the quaternion.
+
+    Parameters
+    ----------
+    bone_transforms : array_like, shape (B, 4, 4)
+    tol : float
+        Accepted deviation of the singular values from 1.
+
+    Returns
+    -------
+    ndarray, shape (B, 8)
+
+    Raises
+    ------
+    ValueError
+        If a bone scales, shears or mirrors: a dual quaternion is a rotation and a
+        translation, nothing else.
+
+    Examples
+    --------
+    >>> rigid_bone_dual_quaternions(np.eye(4)[None])
+    array([[1., 0., 0., 0., 0., 0., 0., 0.]])
+    """
+    T = _bones(bone_transforms, name)
+    A = T[:, :3, :3]
+    U, s, Vt = np.linalg.svd(A)
+    det = np.linalg.det(A) if len(A) else np.ones(0)
+    bad = (np.abs(s - 1.0).max(axis=1, initial=0.0) > tol) | (det < 0)
+    if np.any(bad):
+        b = int(np.argmax(bad))
+        raise ValueError(
+            f"{name}[{b}] is not rigid: its 3x3 part has singular values "
+            f"{np.round(s[b], 6).tolist()} and determinant {det[b]:.6g} (a rigid bone has "
+            f"1, 1, 1 and +1 within {tol:g}); dual quaternions represent rotations and "
+            "translations only, so bones with scale, shear or mirroring need "
+            "linear_blend_skinning"
+        )
+    R = U @ Vt
+    return dq_from_rt(quat_from_matrix(R), T[:, :3, 3])
+
+
+def forward_kinematics(parents: ArrayLike, rotations: ArrayLike,
+                       translations: ArrayLike) -> FloatArray:
+    """World transforms of a bone hierarchy from local rotations and translations.
+
+    Bone ``i`` sits in its parent's frame at offset ``translations[i]`` and is turned by
+    ``rotations[i]`` about that point: ``L_i = T(t_i) R(q_i)`` and
+    ``G_i = G_parent(i) L_i`` (``G = L`` for a root, whose parent is ``-1``).
+
+    Parameters
+    ----------
+    parents : array_like of int, shape (B,)
+        Parent index of every bone, ``-1`` for roots; any order without cycles.
+    rotations : array_like, shape (..., B, 4)
+        Local unit quaternions; leading dimensions (e.g. frames) broadcast with those of
+        ``translations``.
+    translations : array_like, shape (..., B, 3)
+        Local offsets from the parent's origin, in the parent's frame.
+
+    Returns
+    -------
+    ndarray, shape (..., B, 4, 4)
+        Bone-to-world (model) matrices ``G_i``.
+
+    Examples
+    --------
+    >>> q = [[1, 0, 0, 0], [np.sqrt(0.5), 0, 0, np.sqrt(0.5)]]   # elbow bent 90 deg about Z
+    >>> G = forward_kinematics([-1, 0], q, [[0, 0, 0], [1, 0, 0]])
+    >>> (G[1] @ [1, 0, 0, 1]).round(12)                         # forearm tip, one unit on
+    array([1., 1., 0., 1.])
+    """
+    par = _parents(parents)
+    nb = len(par)
+    q = as_float_array(rotations, "rotations", last=4)
+    t = as_float_array(translations, "translations", last=3)
+    for a, nm in ((q, "rotations"), (t, "translations")):
+        if a.ndim < 2 or a.shape[-2] != nb:
+            raise ValueError(
+                f"{nm} must have shape (..., {nb}, {a.shape[-1]}) for {nb} bones, got {a.shape}"
+            )
+    check_finite(q, "rotations")
+    check_finite(t, "translations")
+    check_unit(q, "rotations")
+    lead = np.broadcast_shapes(q.shape[:-2], t.shape[:-2])
+    L = np.zeros(lead + (nb, 4, 4))
+    L[..., :3, :3] = quat_to_matrix(q)
+    L[..., :3, 3] = t
+    L[..., 3, 3] = 1.0
+    G = np.empty_like(L)
+    for i in _topological_order(par):
+        G[..., i, :, :] = L[..., i, :, :] if par[i] < 0 else G[..., par[i], :, :] @ L[..., i, :, :]
+    return G
+
+
+def _parents(parents: ArrayLike) -> NDArray[np.int64]:
+    p = np.asarray(parents)
+    if p.ndim != 1 or (p.size and p.dtype.kind not in "iu"):
+        raise ValueError(f"parents must be a 1-D array of integer bone indices, got {p!r}")
+    p = p.astype(np.int64)
+    bad = (p < -1) | (p >= len(p)) | (p == np.arange(len(p)))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(
+            f"parents[{i}] = {p[i]} is not a valid parent: use -1 for a root or the index of "
+            f"another bone in 0..{len(p) - 1}"
+        )
+    return p
+
+
+def _topological_order(par: NDArray[np.int64]) -> list[int]:
+    order: list[int] = []
+    state = np.zeros(len(par), dtype=np.int8)  # 0 new, 1 on the current path, 2 done
+    for start in range(len(par)):
+        path = []
+        i = start
+        while i >= 0 and state[i] == 0:
+            state[i] = 1
+            path.append(i)
+            i = int(par[i])
+        if i >= 0 and state[i] == 1:
+            raise ValueError(f"parents has a cycle through bone {i}: a hierarchy must be a tree")
+        for j in reversed(path):
+            state[j] = 2
+            order.append(j)
+    return order
+
+
+def bind_pose(parents: ArrayLike, rotations: ArrayLike,
+              translations: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Bind (rest) pose of a skeleton: world matrices ``M_i`` and their inverses.
+
+    Parameters
+    ----------
+    parents, rotations, translations
+        The rest pose, as for :func:`forward_kinematics` (without leading dimensions).
+
+    Returns
+    -------
+    bind : ndarray, shape (B, 4, 4)
+        ``M_i``, bone-to-model in the pose the mesh was modelled in.
+    inverse_bind : ndarray, shape (B, 4, 4)
+        ``M_i^-1``, what glTF calls the inverse bind matrices.
+
+    Examples
+    --------
+    >>> M, Minv = bind_pose([-1, 0], [[1, 0, 0, 0]] * 2, [[0, 0, 0], [1, 0, 0]])
+    >>> Minv[1][:3, 3]
+    array([-1.,  0.,  0.])
+    """
+    M = forward_kinematics(parents, rotations, translations)
+    return M, np.linalg.inv(M)
+
+
+def skinning_transforms(pose: ArrayLike, inverse_bind: ArrayLike) -> FloatArray:
+    """``T_i = B_i M_i^-1``: the per-bone matrices that skinning applies to rest vertices.
+
+    Parameters
+    ----------
+    pose : array_like, shape (..., B, 4, 4)
+        Current bone-to-model matrices ``B_i`` (from :func:`forward_kinematics`).
+    inverse_bind : array_like, shape (B, 4, 4)
+
+    Returns
+    -------
+    ndarray, shape (..., B, 4, 4)
+
+    Examples
+    --------
+    >>> skinning_transforms(np.eye(4)[None], np.eye(4)[None]).shape
+    (1, 4, 4)
+    """
+    P = as_float_array(pose, "pose", last2=(4, 4))
+    Mi = as_float_array(inverse_bind, "inverse_bind", last2=(4, 4))
+    check_finite(P, "pose")
+    check_finite(Mi, "inverse_bind")
+    return P @ Mi
+
+
+# --------------------------------------------------------------------------------------
+# kernels
+# --------------------------------------------------------------------------------------
+@kernel
+def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no cover
+    """u = (sum_k w_k T_k) p for each vertex; normals by the cofactor matrix of the blend."""
+    n_bones = T.shape[0]
+    M = np.zeros((3, 4))
+    acc = 0.0
+    for v in range(P.shape[0]):
+        M[:, :] = 0.0
+        total = 0.0
+        for k in range(idx.shape[1]):
+            w = W[v, k]
+            if w == 0.0:
+                continue
+            if w < 0.0:
+                return _NEGATIVE
+            b = idx[v, k]
+            if b < 0 or b >= n_bones:
+                return _BAD_INDEX
+            total += w
+            for i in range(3):
+                for j in range(4):
+                    M[i, j] += w * T[b, i, j]
+        if not abs(total - 1.0) <= tol:
+            return _NONFINITE if total != total else _BAD_SUM
+        x, y, z = P[v, 0], P[v, 1], P[v, 2]
+        for i in range(3):
+            out_p[v, i] = M[i, 0] * x + M[i, 1] * y + M[i, 2] * z + M[i, 3]
+        acc += out_p[v, 0] + out_p[v, 1] + out_p[v, 2]
+        if with_normals:
+            # normals transform with the cofactor matrix det(A) A^-T, which is A itself
+            # for a rotation and stays right when the blend is no longer one
+            nx, ny, nz = N[v, 0], N[v, 1], N[v, 2]
+            c0 = (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]) * nx \
+                + (M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]) * ny \
+                + (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]) * nz
+            c1 = (M[2, 1] * M[0, 2] - M[2, 2] * M[0, 1]) * nx \
+                + (M[2, 2] * M[0, 0] - M[2, 0] * M[0, 2]) * ny \
+                + (M[2, 0] * M[0, 1] - M[2, 1] * M[0, 0]) * nz
+            c2 = (M[0, 1] * M[1, 2] - M[0, 2] * M[1, 1]) * nx \
+                + (M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]) * ny \
+                + (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]) * nz
+            length = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            if length == 0.0:
+                out_n[v, 0], out_n[v, 1], out_n[v, 2] = 0.0, 0.0, 0.0
+            else:
+                out_n[v, 0], out_n[v, 1], out_n[v, 2] = c0 / length, c1 / length, c2 / length
+    return _OK if acc - acc == 0.0 else _NONFINITE
+
+
+@kernel
+def _dq_blend_kernel(idx, W, Q, tol, out):  # pragma: no cover
+    """q = sum_k s_k w_k q_k / |.|, with s_k = sign(q_k . q_dominant), then made unit."""
+    n_bones = Q.shape[0]
+    c = np.zeros(8)
+    for v in range(idx.shape[0]):
+        # the dominant bone of this vertex sets the hemisphere for all the others
+        dominant, heaviest = 0, -1.0
+        for k in range(idx.shape[1]):
+            if W[v, k] > heaviest:
+                heaviest = W[v, k]
+                dominant = k
+        d = idx[v, dominant]
+        if d < 0 or d >= n_bones:
+            return _BAD_INDEX
+        c[:] = 0.0
+        total = 0.0
+        for k in range(idx.shape[1]):
+            w = W[v, k]
+            if w == 0.0:
+                continue
+            if w < 0.0:
+                return _NEGATIVE
+            b = idx[v, k]
+            if b < 0 or b >= n_bones:
+                return _BAD_INDEX
+            total += w
+            dot = Q[b, 0] * Q[d, 0] + Q[b, 1] * Q[d, 1] + Q[b, 2] * Q[d, 2] + Q[b, 3] * Q[d, 3]
+            if dot == 0.0:
+                # rotations exactly half a turn apart: no hemisphere is nearer, so compare
+                # the signs of their first non-zero entries (this still flips with the sign
+                # of either quaternion, so the result does not depend on those signs)
+                first_b, first_d = 0, 0
+                while first_b < 3 and Q[b, first_b] == 0.0:
+                    first_b += 1
+                while first_d < 3 and Q[d, first_d] == 0.0:
+                    first_d += 1
+                dot = Q[b, first_b] * Q[d, first_d]
+            if dot < 0.0:
+                w = -w
+            for i in range(8):
+                c[i] += w * Q[b, i]
+        if not abs(total - 1.0) <= tol:
+            return _NONFINITE if total != total else _BAD_SUM
+        # unit dual quaternion: |real| = 1 and dual orthogonal to real
+        norm = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3])
+        if norm < 1e-12:
+            return _ZERO_BLEND
+        for i in range(8):
+            c[i] /= norm
+        along = c[0] * c[4] + c[1] * c[5] + c[2] * c[6] + c[3] * c[7]
+        for i in range(4):
+            out[v, i] = c[i]
+            out[v, 4 + i] = c[4 + i] - along * c[i]
+    return _OK
+
+
+# --------------------------------------------------------------------------------------
+# skinning
+# --------------------------------------------------------------------------------------
+def _skin_args(vertices: ArrayLike, weights: Any, bone_transforms: ArrayLike,
+               normals: ArrayLike | None):
+    P = as_float_array(vertices, "vertices", last=3)
+    if P.ndim != 2:
+        raise ValueError(f"vertices must have shape (V, 3), got shape {P.shape}")
+    check_finite(P, "vertices")
+    T = _bones(bone_transforms)
+    idx, w, dense = _as_weights(weights, P.shape[0], T.shape[0])
+    N = None
+    if normals is not None:
+        N = as_float_array(normals, "normals", last=3)
+        if N.shape != P.shape:
+            raise ValueError(
+                f"normals must have the same shape as vertices {P.shape}, got {N.shape}"
+            )
+        check_finite(N, "normals")
+        N = np.ascontiguousarray(N)
+    return np.ascontiguousarray(P), idx, w, dense, T, N
+
+
+def _raise_weights(status: int, idx, w, dense, n_bones) -> None:
+    if status in (_NEGATIVE, _BAD_SUM, _BAD_INDEX, _NONFINITE):
+        _weights_problem(idx, w, dense, n_bones, "weights")
+
+
+def linear_blend_skinning(vertices: ArrayLike, weights: Any, bone_transforms: ArrayLike, *,
+                          normals: ArrayLike | None = None):
+    """Linear blend skinning: ``u = (sum_i w_i T_i) p`` for every vertex.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3)
+        Rest-pose (bind-pose) positions in model coordinates.
+    weights : array_like (V, B), or pair ``(indices (V, K), weights (V, K))``
+        Non-negative weights summing to 1 per vertex (see :func:`validate_weights`).
+    bone_transforms : array_like, shape (B, 4, 4)
+        ``T_i = B_i(t) M_i^-1``, current bone matrix times inverse bind matrix (any affine
+        matrices; scale and shear are fine for LBS).
+    normals : array_like, shape (V, 3), optional
+        Rest-pose unit normals.  If given, skinned normals are returned as well: they are
+        transformed by the cofactor matrix of the blended 3x3 matrix (``det(A) A^-T``,
+        correct under non-uniform scale) and re-normalised.
+
+    Returns
+    -------
+    positions : ndarray, shape (V, 3)
+    normals : ndarray, shape (V, 3)
+        Only if ``normals`` was given.
+
+    Raises
+    ------
+    ValueError
+        For weights of the wrong shape, negative, not summing to 1, bone indices out of
+        range, non-finite input, or bone matrices that are not affine.
+
+    Examples
+    --------
+    >>> T = np.stack([np.eye(4), np.eye(4)]); T[1, :3, 3] = [0, 2, 0]   # bone 1 lifted 2
+    >>> linear_blend_skinning([[1.0, 0, 0]], [[0.5, 0.5]], T)          # halfway up
+    array([[1., 1., 0.]])
+    >>> linear_blend_skinning([[1.0, 0, 0]], ([[1, 0]], [[1.0, 0.0]]), T)  # sparse form
+    array([[1., 2., 0.]])
+    """
+    P, idx, w, dense, T, N = _skin_args(vertices, weights, bone_transforms, normals)
+    out_p = np.empty_like(P)
+    out_n = np.empty_like(P) if N is not None else np.empty((0, 3))
+    status = _lbs_kernel(P, N if N is not None else out_n, idx, w, T, WEIGHT_SUM_TOL,
+                         N is not None, out_p, out_n)
+    if status != _OK:
+        _raise_weights(status, idx, w, dense, T.shape[0])
+        raise ValueError("linear_blend_skinning produced non-finite positions")
+    return (out_p, out_n) if N is not None else out_p
+
+
+def dual_quaternion_skinning(vertices: ArrayLike, weights: Any, bone_transforms: ArrayLike, *,
+                             normals: ArrayLike | None = None, rigid_tol: float = RIGID_TOL):
+    """Dual-quaternion skinning (Kavan et al. 2008): blend rigid motions, not matrices.
+
+    For every vertex: take the unit dual quaternions ``q_i`` of its bones' rigid
+    ``T_i``, flip those with ``q_i . q_d < 0`` where ``d`` is the vertex's dominant
+    (most heavily weighted) bone, form ``sum_i w_i q_i``, normalise it
+    (:func:`vrmath.dualquat.dq_normalize`) and move the vertex with it
+    (:func:`vrmath.dualquat.dq_transform_points`).  Normals are rotated by the real part.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3)
+    weights : array_like (V, B), or pair ``(indices (V, K), weights (V, K))``
+    bone_transforms : array_like, shape (B, 4, 4) or (B, 8)
+        Rigid ``T_i = B_i(t) M_i^-1`` (rotation + translation), or directly their unit
+        dual quaternions ``[real wxyz, dual wxyz]`` (either sign: the result is the same).
+    normals : array_like, shape (V, 3), optional
+        If given, skinned normals are returned as well.
+    rigid_tol : float
+        Tolerance for the rigidity check of the bones (see :data:`RIGID_TOL`).
+
+    Returns
+    -------
+    positions : ndarray, shape (V, 3)
+    normals : ndarray, shape (V, 3)
+        Only if ``normals`` was given.
+
+    Raises
+    ------
+    ValueError
+        As :func:`linear_blend_skinning`, and for bones with scale, shear or mirroring.
+
+    Examples
+    --------
+    A 50/50 vertex between a still bone and one twisted half a turn about X stays on
+    its circle (LBS would pull it onto the axis):
+
+    >>> T = np.stack([np.eye(4), np.diag([1.0, -1.0, -1.0, 1.0])])
+    >>> dual_quaternion_skinning([[0.0, 1.0, 0.0]], [[0.5, 0.5]], T).round(12) + 0.0
+    array([[0., 0., 1.]])
+    >>> linear_blend_skinning([[0.0, 1.0, 0.0]], [[0.5, 0.5]], T) + 0.0
+    array([[0., 0., 0.]])
+    """
+    bt = as_float_array(bone_transforms, "bone_transforms")
+    if bt.ndim == 2 and bt.shape[-1] == 8:
+        Q = _dq(bt, "bone_transforms", unit=True)  # the bones given as dual quaternions
+        P, idx, w, dense, _, N = _skin_args(vertices, weights, np.broadcast_to(
+            np.eye(4), (len(Q), 4, 4)), normals)
+    else:
+        P, idx, w, dense, T, N = _skin_args(vertices, weights, bone_transforms, normals)
+        Q = rigid_bone_dual_quaternions(T, tol=rigid_tol)
+    Q = np.ascontiguousarray(Q)
+    blend = np.empty((P.shape[0], 8))
+    status = _dq_blend_kernel(idx, w, Q, WEIGHT_SUM_TOL, blend)
+    if status == _ZERO_BLEND:  # pragma: no cover - the sign correction prevents it
+        raise ValueError("the blended dual quaternion of a vertex is zero")
+    if status != _OK:
+        _raise_weights(status, idx, w, dense, Q.shape[0])
+    out_p = dq_transform_points(blend, P)
+    if N is None:
+        return out_p
+    return out_p, quat_rotate(blend[:, :4], N)
+
+
+# --------------------------------------------------------------------------------------
+# the lecture's arm
+# --------------------------------------------------------------------------------------
+@dataclass
+class TwoBoneArm:
+    """A capped cylinder along ``+X`` skinned to an upper arm and a forearm.
+
+    Bone 0 (upper arm) has its origin at the shoulder ``(0, 0, 0)``; bone 1 (forearm) is
+    its child with origin at the elbow ``(upper_length, 0, 0)``.  Both bones' local
+    frames are aligned with the model frame in the rest pose, so a rotation about
+    ``+X`` twists the forearm about its own axis and one about ``+Z`` bends the elbow.
+
+    Attributes
+    ----------
+    vertices : ndarray (V, 3)
+        Rest positions.
+    faces : ndarray (F, 3)
+        Triangles, counter-clockwise seen from outside (outward normals).
+    normals : ndarray (V, 3)
+        Rest unit normals.
+    weights : ndarray (V, 2)
+        Dense weights; the forearm's weight rises smoothly from 0 to 1 across
+        ``[upper_length - blend, upper_length + blend]`` and is exactly 0.5 at the elbow.
+    ring_x : ndarray (R,)
+        The x coordinate of every ring of vertices (the elbow is one of them).
+    """
+
+    vertices: FloatArray
+    faces: NDArray[np.int64]
+    normals: FloatArray
+    weights: FloatArray
+    ring_x: FloatArray
+    radius: float
+    upper_length: float
+    fore_length: float
+    blend: float
+    n_around: int
+    parents: NDArray[np.int64] = field(default_factory=lambda: np.array([-1, 0]))
+
+    @property
+    def rest_translations(self) -> FloatArray:
+        """Local bone offsets ``(2, 3)``: the shoulder at the origin, the elbow on ``+X``."""
+        return np.array([[0.0, 0.0, 0.0], [self.upper_length, 0.0, 0.0]])
+
+    @property
+    def inverse_bind(self) -> FloatArray:
+        """``M_i^-1`` of the rest pose, shape ``(2, 4, 4)``."""
+        return bind_pose(self.parents, quat_identity(2), self.rest_translations)[1]
+
+    @property
+    def elbow_ring(self) -> NDArray[np.int64]:
+        """Indices of the ring of vertices at the elbow (weights exactly 50/50)."""
+        r = int(np.argmin(np.abs(self.ring_x - self.upper_length)))
+        return np.arange(r * self.n_around, (r + 1) * self.n_around)
+
+    def bone_transforms(self, shoulder: ArrayLike = (1.0, 0.0, 0.0, 0.0),
+                        elbow: ArrayLike = (1.0, 0.0, 0.0, 0.0)) -> FloatArray:
+        """Skinning matrices ``(..., 2, 4, 4)`` for local joint rotations.
+
+        Parameters
+        ----------
+        shoulder, elbow : array_like, shape (..., 4)
+            Local unit quaternions of the upper arm (about the shoulder) and of the
+            forearm relative to the upper arm (about the elbow).
+        """
+        s = as_float_array(shoulder, "shoulder", last=4)
+        e = as_float_array(elbow, "elbow", last=4)
+        lead = np.broadcast_shapes(s.shape[:-1], e.shape[:-1])
+        q = np.stack([np.broadcast_to(s, lead + (4,)), np.broadcast_to(e, lead + (4,))], -2)
+        G = forward_kinematics(self.parents, q, self.rest_translations)
+        return skinning_transforms(G, self.inverse_bind)
+
+
+def _smoothstep(u: FloatArray) -> FloatArray:
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
+def two_bone_arm(radius: float = 0.05, upper_length: float = 0.3, fore_length: float = 0.3,
+                 *, n_around: int = 64, n_along: int = 160,
+                 blend: float | None = None) -> TwoBoneArm:
+    """The lecture's arm: a capped cylinder with smooth weights across the elbow.
+
+    Parameters
+    ----------
+    radius : float
+        Cylinder radius (metres in the lecture scenes).
+    upper_length, fore_length : float
+        Lengths of the upper arm and the forearm along ``+X``.
+    n_around : int
+        Vertices per ring (at least 3).
+    n_along : int
+        Number of ring intervals along the whole arm (at least 2); the rings are
+        placed so that one lies exactly at the elbow.
+    blend : float, optional
+        Half-width of the region where the weights change, default ``2 * radius``
+        (capped to the shorter bone).
+
+    Returns
+    -------
+    TwoBoneArm
+
+    Examples
+    --------
+    >>> arm = two_bone_arm(n_around=8, n_along=4)
+    >>> arm.vertices.shape, arm.weights[arm.elbow_ring].tolist()[0]
+    ((42, 3), [0.5, 0.5])
+    """
+    for nm, val in (("radius", radius), ("upper_length", upper_length),
+                    ("fore_length", fore_length)):
+        if not (np.isfinite(val) and val > 0):
+            raise ValueError(f"{nm} must be a positive length, got {val!r}")
+    if int(n_around) != n_around or n_around < 3:
+        raise ValueError(f"n_around must be an integer >= 3, got {n_around!r}")
+    if int(n_along) != n_along or n_along < 2:
+        raise ValueError(f"n_along must be an integer >= 2, got {n_along!r}")
+    n_around, n_along = int(n_around), int(n_along)
+    if blend is None:
+        blend = min(2.0 * radius, upper_length, fore_length)
+    if not (np.isfinite(blend) and 0 < blend <= min(upper_length, fore_length)):
+        raise ValueError(
+            f"blend must be in (0, min(upper_length, fore_length)] = (0, "
+            f"{min(upper_length, fore_length)}], got {blend!r}"
+        )
+    total = upper_length + fore_length
+    n_up = max(1, int(round(n_along * upper_length / total)))
+    n_fore = max(1, n_along - n_up)
+    ring_x = np.concatenate([np.linspace(0.0, upper_length, n_up + 1),
+                             np.linspace(upper_length, total, n_fore + 1)[1:]])
+    phi = 2.0 * np.pi * np.arange(n_around) / n_around
+    ring = np.stack([np.cos(phi), np.sin(phi)], axis=1)
+    R = len(ring_x)
+    side = np.zeros((R, n_around, 3))
+    side[:, :, 0] = ring_x[:, None]
+    side[:, :, 1:] = radius * ring[None]
+    verts = np.concatenate([side.reshape(-1, 3), [[0.0, 0.0, 0.0], [total, 0.0, 0.0]]])
+    normals = np.zeros_like(verts)
+    normals[: R * n_around, 1:] = np.tile(ring, (R, 1))
+    normals[-2] = [-1.0, 0.0, 0.0]
+    normals[-1] = [1.0, 0.0, 0.0]
+    faces = []
+    a = np.arange(n_around)
+    b = (a + 1) % n_around
+    for r in range(R - 1):
+        i0, i1 = r * n_around, (r + 1) * n_around
+        # counter-clockwise seen from outside: the side's outward normal is radial
+        faces.append(np.stack([i0 + a, i0 + b, i1 + b], axis=1))
+        faces.append(np.stack([i0 + a, i1 + b, i1 + a], axis=1))
+    c0, c1 = len(verts) - 2, len(verts) - 1
+    last = (R - 1) * n_around
+    faces.append(np.stack([np.full(n_around, c0), b, a], axis=1))
+    faces.append(np.stack([np.full(n_around, c1), last + a, last + b], axis=1))
+    faces = np.concatenate(faces).astype(np.int64)
+    w1 = _smoothstep((verts[:, 0] - (upper_length - blend)) / (2.0 * blend))
+    weights = np.stack([1.0 - w1, w1], axis=1)
+    return TwoBoneArm(verts, faces, normals, weights, ring_x, float(radius),
+                      float(upper_length), float(fore_length), float(blend), n_around)
+
+
+def candy_wrapper_table(thetas: ArrayLike | None = None,
+                        arm: TwoBoneArm | None = None) -> dict[str, FloatArray]:
+    """Radius and volume of the twisted arm, LBS against DQS (the candy-wrapper numbers).
+
+    The forearm of ``arm`` is twisted about its own axis by each angle ``theta``; for
+    both methods the table gives the mean distance of the elbow ring from the axis
+    divided by the rest radius, and the enclosed volume divided by the rest volume.
+    LBS's elbow ratio is ``cos(theta / 2)``; DQS's stays 1.
+
+    Parameters
+    ----------
+    thetas : array_like, shape (n,), optional
+        Twist angles in radians, default 0 to 179 degrees in steps of 15 and 179.
+    arm : TwoBoneArm, optional
+        Default :func:`two_bone_arm` with its default resolution.
+
+    Returns
+    -------
+    dict of ndarray (n,)
+        ``theta`` (radians), ``theta_deg`` (degrees, for display), ``lbs_radius``,
+        ``dqs_radius``, ``lbs_volume``, ``dqs_volume`` (ratios to the rest pose).
+
+    Examples
+    --------
+    >>> tab = candy_wrapper_table(np.radians([0, 90]), two_bone_arm(n_around=16, n_along=8))
+    >>> tab["lbs_radius"].round(6).tolist(), tab["dqs_radius"].round(6).tolist()
+    ([1.0, 0.707107], [1.0, 1.0])
+    """
+    from .meshes import mesh_volume
+
+    if thetas is None:
+        thetas = np.radians(np.r_[np.arange(0.0, 179.0, 15.0), 179.0])
+    th = as_float_array(thetas, "thetas")
+    check_finite(th, "thetas")
+    th = np.atleast_1d(th)
+    if th.ndim != 1:
+        raise ValueError(f"thetas must be a 1-D array of angles, got shape {th.shape}")
+    arm = two_bone_arm() if arm is None else arm
+    v0 = mesh_volume(arm.vertices, arm.faces)
+    ring = arm.elbow_ring
+    res = {k: np.empty(len(th)) for k in ("lbs_radius", "dqs_radius", "lbs_volume", "dqs_volume")}
+    half = np.stack([np.cos(th / 2), np.sin(th / 2), 0 * th, 0 * th], axis=1)
+    for n, q in enumerate(half):
+        T = arm.bone_transforms(elbow=q)
+        for method, fn in (("lbs", linear_blend_skinning), ("dqs", dual_quaternion_skinning)):
+            p = fn(arm.vertices, arm.weights, T)
+            res[f"{method}_radius"][n] = np.linalg.norm(p[ring, 1:], axis=1).mean() / arm.radius
+            res[f"{method}_volume"][n] = mesh_volume(p, arm.faces) / v0
+    return {"theta": th, "theta_deg": np.degrees(th), **res}
