@@ -282,14 +282,14 @@ def _complementary_kernel(gyro, accel, dt, alpha, q0, out):  # pragma: no cover 
 
 
 @kernel
-def _robust_kernel(gyro, accel, dt, q0, params, out, bias_out):  # pragma: no cover
+def _robust_kernel(gyro, accel, dt, q0, qi0, params, out, bias_out):  # pragma: no cover
     """The robust filter: see :func:`robust_complementary_filter` for the design."""
     tau_acc, tau_motion, tau_bias = params[0], params[1], params[2]
     rest_gyro, rest_acc, rest_time, tau_rest = params[3], params[4], params[5], params[6]
     bx, by, bz = params[7], params[8], params[9]
     # q = q_e q_i: q_i body -> "inertial" (bias-corrected gyro only, never corrected),
     # q_e inertial -> world (tilt corrections only)
-    iw, ix, iy, iz = 1.0, 0.0, 0.0, 0.0
+    iw, ix, iy, iz = qi0[0], qi0[1], qi0[2], qi0[3]
     ew, ex, ey, ez = q0[0], q0[1], q0[2], q0[3]
     # low-passed specific force in the inertial frame (starts at the first sample)
     lx, ly, lz = accel[0, 0], accel[0, 1], accel[0, 2]
@@ -505,8 +505,8 @@ def flatland_complementary_filter(omega: ArrayLike, accel: ArrayLike, dt: ArrayL
     alpha : float in [0, 1]
         The gyro's weight per sample.
     theta0 : float, optional
-        Pitch before the first sample; default: the accelerometer's angle of the first
-        sample.
+        Pitch before the first sample.  Default: the one that makes the first output
+        the accelerometer's angle of the first sample.
 
     Returns
     -------
@@ -531,7 +531,8 @@ def flatland_complementary_filter(omega: ArrayLike, accel: ArrayLike, dt: ArrayL
     d = _dt(dt, w.shape[0])
     al = _alpha(alpha)
     th_acc = np.arctan2(-a[:, 1], a[:, 0])
-    th = th_acc[0] if theta0 is None else float(theta0)
+    # default start: the first output is the accelerometer's angle (as in the 3-D filter)
+    th = th_acc[0] - w[0] * d[0] if theta0 is None else float(theta0)
     out = np.empty(w.shape[0])
     for t in range(w.shape[0]):  # a short loop for teaching; the 3-D filter is the fast one
         th_gyro = th + w[t] * d[t]
@@ -665,8 +666,8 @@ def complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, alpha
     alpha : float in [0, 1]
         Weight of the gyro per sample.
     q0 : array_like, shape (4,), optional
-        Orientation before the first sample; default :func:`accel_tilt` of the first
-        accelerometer sample (heading zero).
+        Orientation before the first sample.  Default: the one that makes the first
+        output :func:`accel_tilt` of the first accelerometer sample (heading zero).
 
     Returns
     -------
@@ -693,8 +694,17 @@ def complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, alpha
     g, a, d = _imu(gyro, accel, dt)
     al = _alpha(alpha)
     out = np.empty((g.shape[0], 4))
-    _complementary_kernel(g, a, d, al, _q0(q0, a), out)
+    _complementary_kernel(g, a, d, al, _q0(q0, a) if q0 is not None else _start(g, a, d), out)
     return out
+
+
+def _start(g: FloatArray, a: FloatArray, d: FloatArray) -> FloatArray:
+    """The pose before the first sample that makes the first output the accelerometer's tilt.
+
+    ``q_prev = accel_tilt(a_0) q(|w_0| dt_0, w_0)*``: after the first gyro step the
+    estimate is exactly :func:`accel_tilt` of the first sample (no correction needed).
+    """
+    return quat_multiply(accel_tilt(a[0]), quat_conjugate(quat_exp(g[0] * d[0])))
 
 
 #: Parameters of :func:`robust_complementary_filter`, fixed once for every recording.
@@ -784,8 +794,9 @@ def robust_complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike
     gyro_bias : array_like, shape (3,), optional
         Initial bias estimate (rad/s); default zero.
     q0 : array_like, shape (4,), optional
-        Initial orientation; default :func:`accel_tilt` of the first sample.  Its tilt
-        is replaced by the accelerometer's at the first sample; its heading is kept.
+        Orientation before the first sample.  Its tilt is replaced by the
+        accelerometer's at the first sample; its heading is kept.  Default: the first
+        output is :func:`accel_tilt` of the first sample (heading zero).
     return_bias : bool
         Also return the bias estimate after each sample.
 
@@ -826,12 +837,15 @@ def robust_complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike
         *bias0,
     ])
     if q0 is None:
+        # as in complementary_filter: the first output is the first sample's tilt
         qe = accel_tilt(a[0])
+        qi = quat_conjugate(quat_exp((g[0] - bias0) * d[0]))
     else:
         qe = _q0(q0, None)
+        qi = np.array([1.0, 0.0, 0.0, 0.0])
     out = np.empty((g.shape[0], 4))
     bias = np.empty((g.shape[0], 3))
-    _robust_kernel(g, a, d, qe, params, out, bias)
+    _robust_kernel(g, a, d, qe, qi, params, out, bias)
     return (out, bias) if return_bias else out
 
 
