@@ -1,0 +1,70 @@
+"""nbgrader from Python: the course's configuration, loaded once, with overrides.
+
+Every step the grading command and the tests run (generate_assignment, autograde,
+generate_feedback, reading the gradebook) goes through :func:`nbgrader_api`, in one
+process: nbgrader's start-up (about 3 s) is paid once, not once per student.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from traitlets.config import Config
+from traitlets.config.loader import PyFileConfigLoader
+
+__all__ = ["course_root", "load_config", "nbgrader_api", "gradebook", "scores"]
+
+
+def course_root(start: str | os.PathLike[str] | None = None) -> Path:
+    """The folder holding ``nbgrader_config.py``: ``start`` (default: the current folder)
+    or one of its parents, else the repository vrmath was installed from."""
+    here = Path(start or os.getcwd()).resolve()
+    for d in (here, *here.parents):
+        if (d / "nbgrader_config.py").is_file():
+            return d
+    repo = Path(__file__).resolve().parents[2]
+    if (repo / "nbgrader_config.py").is_file():
+        return repo
+    raise FileNotFoundError(f"no nbgrader_config.py in {here} or its parents")
+
+
+def load_config(root: Path, overrides: Config | None = None) -> Config:
+    """The course's ``nbgrader_config.py`` as a traitlets Config, merged with ``overrides``."""
+    cfg = PyFileConfigLoader("nbgrader_config.py", path=str(root)).load_config()
+    if overrides is not None:
+        cfg.merge(overrides)
+    return cfg
+
+
+def nbgrader_api(root: Path, overrides: Config | None = None) -> Any:
+    """An ``nbgrader.apps.NbGraderAPI`` for the course at ``root``."""
+    from nbgrader.apps import NbGraderAPI
+    from nbgrader.coursedir import CourseDirectory
+    import sys
+    # a fresh gradebook is created by running `alembic`, which lives beside this Python
+    bindir = str(Path(sys.executable).parent)
+    if bindir not in os.environ.get("PATH", "").split(os.pathsep):
+        os.environ["PATH"] = bindir + os.pathsep + os.environ.get("PATH", "")
+    cfg = load_config(root, overrides)
+    coursedir = CourseDirectory(config=cfg)
+    return NbGraderAPI(coursedir=coursedir, config=cfg)
+
+
+def gradebook(api: Any) -> Any:
+    """The course's gradebook (use as a context manager)."""
+    from nbgrader.api import Gradebook
+    return Gradebook(api.coursedir.db_url, api.coursedir.course_id)
+
+
+def scores(api: Any, assignment: str) -> dict[str, dict[str, float]]:
+    """``{student: {grade cell id: score}}`` of the autograded submissions."""
+    out: dict[str, dict[str, float]] = {}
+    with gradebook(api) as gb:
+        for sub in gb.assignment_submissions(assignment):
+            cells: dict[str, float] = {}
+            for nb in sub.notebooks:
+                for g in nb.grades:
+                    cells[g.name] = float(g.score)
+            out[sub.student_id] = cells
+    return out
