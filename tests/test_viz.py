@@ -281,3 +281,31 @@ def test_png_export_for_static_pages(euler, tmp_path):
     img = np.asarray(Image.open(path).convert("RGB"))
     assert img.shape == (240, 480, 3) and os.path.getsize(path) > 5_000
     assert_good_frame(img, "saved PNG")
+
+
+# --------------------------------------------------------------------------------------
+# the MVP scene
+# --------------------------------------------------------------------------------------
+def test_mvp_scene_projects_like_the_closed_form_and_reacts_to_the_head(tmp_path):
+    s = viz.MVPScene(window_size=(480, 240))
+    try:
+        s.set_values(yaw=0.0, pitch=0.0, roll=0.0, x=0.0, fov=60.0)
+        a = s.screenshot()
+        assert_good_frame(a, "MVP scene")
+        Image.fromarray(a).save(tmp_path / "mvp.png")
+        # a point d metres straight ahead and h below the eye: x_ndc = 0,
+        # y_ndc = -h cot(fov / 2) / d (perspective by hand)
+        eye, V, P = s.matrices()
+        clip = P @ V @ np.array([0.0, eye[1] - 0.6, -8.0, 1.0])
+        assert np.allclose(viz.clip_to_ndc(clip)[:2], [0.0, -0.6 / np.tan(np.pi / 6) / 8.0])
+        x0 = s.ndc("blue box")[:, 0].mean()
+        s.widgets["yaw"].value = 20.0         # head turns left: the world slides right
+        b = s.screenshot()
+        assert s.ndc("blue box")[:, 0].mean() > x0 + 0.2
+        assert changed_fraction(a, b) > 0.01
+        assert_good_frame(b, "MVP scene after yaw")
+        s.widgets["roll"].value = 30.0        # the box's top edge tilts the other way
+        ndc = s.ndc("blue box")
+        assert np.isfinite(ndc).all()
+    finally:
+        s.close()

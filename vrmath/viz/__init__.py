@@ -8,6 +8,7 @@ The scene builders below use vrmath's own functions for every rotation.
 
 Importing this package does not import pyvista or VTK; building a scene does.
 """
+from .mvp import MVPScene, clip_to_ndc
 from .rotations import (
     EulerScene,
     InterpolationScene,
@@ -20,6 +21,6 @@ from .scene import BACKENDS, Scene, frame_stats, in_kernel, vertex_normals
 
 __all__ = [
     "Scene", "BACKENDS", "in_kernel", "frame_stats", "vertex_normals",
-    "EulerScene", "InterpolationScene",
+    "EulerScene", "InterpolationScene", "MVPScene", "clip_to_ndc",
     "gimbal_orientations", "interpolation_paths", "angular_speed", "axis_from_angles",
 ]

@@ -1,0 +1,98 @@
+"""Every lecture runs top to bottom headless, and is committed clean and self-consistent."""
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+import nbformat
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+LECTURES = REPO / "lectures"
+NOTEBOOKS = sorted(LECTURES.glob("[0-9][0-9]_*.ipynb"))
+NAMES = [p.name for p in NOTEBOOKS]
+SLIDE_TYPES = {"slide", "subslide", "fragment", "skip", "notes", "-"}
+EXPECTED = ["00_index", "01_coordinates_and_mvp", "02_euler_angles_and_gimbal_lock",
+            "03_quaternions", "04_slerp"]
+
+
+def test_the_core_lectures_are_there():
+    stems = [p.stem for p in NOTEBOOKS]
+    assert all(name in stems for name in EXPECTED), stems
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+def test_lecture_executes_headless(name):
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(LECTURES / name, as_version=4)
+    env_backup = dict(os.environ)
+    os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkOSOpenGLRenderWindow"
+    os.environ.pop("VRMATH_VIZ_BACKEND", None)     # the live (widget) path, as in JupyterLab
+    try:
+        NotebookClient(nb, timeout=120, kernel_name="python3",
+                       resources={"metadata": {"path": str(LECTURES)}}).execute()
+    finally:
+        os.environ.clear()
+        os.environ.update(env_backup)
+    scenes = 0
+    for cell in nb.cells:
+        if cell.cell_type != "code":
+            continue
+        for out in cell.get("outputs", []):
+            assert out.output_type != "error", f"{name}: {out.get('ename')}: {out.get('evalue')}"
+            if out.output_type == "stream":
+                assert out.name != "stderr", f"{name} wrote to stderr:\n{out.text[:500]}"
+            if "application/vnd.jupyter.widget-view+json" in out.get("data", {}):
+                scenes += 1
+        if re.search(r"^(?!plt\.)\w+\.show\(\)\s*$", cell.source, re.M):
+            assert any("application/vnd.jupyter.widget-view+json" in o.get("data", {})
+                       for o in cell.outputs), f"{name}: a scene cell shows no live widget"
+    assert scenes >= 1, f"{name} has no live scene"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_lecture_is_committed_clean(name):
+    raw = (LECTURES / name).read_text()
+    nb = nbformat.reads(raw, as_version=4)
+    nbformat.validate(nb)
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            assert cell.outputs == [] and cell.execution_count is None, f"{name}: outputs committed"
+        st = cell.metadata.get("slideshow", {}).get("slide_type")
+        assert st in SLIDE_TYPES, f"{name}: cell without reveal.js slide metadata: {cell.source[:60]!r}"
+    assert nb.cells[0].metadata["slideshow"]["slide_type"] == "slide"
+    assert len(raw) < 100_000
+    # no machine paths, and every random number seeded
+    assert not re.search(r"/(work|home|tmp|root)/", raw), f"{name} contains a machine path"
+    src = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    assert "np.random." not in src.replace("np.random.default_rng(230)", ""), \
+        f"{name}: unseeded randomness"
+    assert "$$" in raw, f"{name} has no displayed formula"
+    assert "\n    " not in "".join(c.source for c in nb.cells if c.cell_type == "markdown"), \
+        f"{name}: indented markdown (renders as code)"
+    assert "Try this" in raw, f"{name} has no 'try this' prompt"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_links_in_lectures_resolve(name):
+    nb = nbformat.read(LECTURES / name, as_version=4)
+    text = "\n".join(c.source for c in nb.cells if c.cell_type == "markdown")
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text)
+    assert links, f"{name} links to nothing"
+    for link in links:
+        if re.match(r"https?://", link):
+            continue
+        assert (LECTURES / link).exists(), f"{name}: broken link {link}"
+
+
+def test_every_lecture_but_the_index_links_to_an_exercise():
+    for p in NOTEBOOKS[1:]:
+        assert "../exercises/ps" in p.read_text(), f"{p.name} links to no exercise"
+    index = json.loads((LECTURES / "00_index.ipynb").read_text())
+    text = "".join("".join(c["source"]) for c in index["cells"])
+    for p in NOTEBOOKS[1:]:
+        assert f"({p.name})" in text, f"the index does not link to {p.name}"
