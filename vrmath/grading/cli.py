@@ -1,0 +1,256 @@
+"""``vrmath-grade ASSIGNMENT``: audit, sandboxed autograde and feedback for a class.
+
+For every submission in ``$VRMATH_GRADING_DIR/submitted/*/ASSIGNMENT``:
+
+1. a static audit against the release (:mod:`vrmath.grading.audit`);
+2. the student's previous grades are removed from the gradebook (a failed run must
+   never leave an older score standing), then ``nbgrader autograde`` runs in the
+   bubblewrap sandbox (:mod:`vrmath.grading.sandbox`);
+3. audit findings are applied: ``"function"`` zeroes the test cells of that answer,
+   ``"cheat"`` the whole notebook;
+4. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed).
+
+A progress bar runs on stderr; a summary table of scores and audit flags is printed and
+written to ``$VRMATH_GRADING_DIR/reports/ASSIGNMENT.{csv,json}``.  The exit status is 1
+if any submission could not be graded.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import os
+import sys
+import tempfile
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+from traitlets.config import Config
+
+from .assignments import withheld_for
+from .audit import Finding, audit_submission
+from .pipeline import course_root, gradebook, nbgrader_api
+
+__all__ = ["Result", "grade_assignment", "main", "sandbox_config"]
+
+
+@dataclass
+class Result:
+    """The outcome for one student."""
+
+    student: str
+    status: str = "graded"                      #: "graded" or "failed"
+    score: float = 0.0
+    max_score: float = 0.0
+    cells: dict[str, float] = field(default_factory=dict)
+    findings: list[Finding] = field(default_factory=list)
+    error: str = ""
+
+    @property
+    def flags(self) -> str:
+        worst = [f for f in self.findings if f.severity != "note"]
+        return "; ".join(str(f) for f in (worst or self.findings))
+
+
+def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None = None) -> Config:
+    """nbgrader overrides that run autograde's kernels in the sandbox (``release`` is the
+    assignment's folder in the release directory)."""
+    from nbconvert.preprocessors import ClearMetadataPreprocessor
+    from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern,
+                                        LimitOutput, SaveAutoGrades)
+
+    from .sandbox import SandboxExecute, warm_numba_cache, withheld_vrmath
+    c = Config()
+    c.Autograde.autograde_preprocessors = [
+        SandboxExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
+        SaveAutoGrades, AssignLatePenalties, CheckCellMetadata]
+    assignment = release.name
+    c.SandboxKernelManager.run_dir = str(run_dir)
+    c.SandboxKernelManager.vrmath_dir = str(withheld_vrmath(run_dir / "vrmath", withheld_for(assignment)))
+    c.SandboxKernelManager.numba_warm = str(warm_numba_cache(run_dir / "numba-warm"))
+    data = os.environ.get("VRMATH_DATA") or str(root.parent / "shared" / "data")
+    c.SandboxKernelManager.data_dir = str(Path(data).resolve()) if Path(data).is_dir() else ""
+    c.SandboxKernelManager.allowed_files = sorted(
+        p.relative_to(release).as_posix() for p in release.rglob("*")
+        if p.is_file() and p.suffix != ".ipynb")
+    if timeout:
+        c.Execute.timeout = timeout
+    return c
+
+
+def _submissions(api: Any, assignment: str) -> list[str]:
+    base = Path(api.coursedir.submitted_directory)
+    base = base if base.is_absolute() else Path(api.coursedir.root) / base
+    return sorted(p.parent.name for p in base.glob(f"*/{assignment}") if p.is_dir())
+
+
+def _apply_findings(api: Any, assignment: str, student: str, findings: list[Finding]) -> None:
+    cheat = any(f.severity == "cheat" for f in findings)
+    zero_cells = {f"test_{f.cell}" for f in findings if f.severity == "function"}
+    if not (cheat or zero_cells):
+        return
+    with gradebook(api) as gb:
+        sub = gb.find_submission(assignment, student)
+        for nb in sub.notebooks:
+            for g in nb.grades:
+                if cheat or g.name in zero_cells:
+                    g.auto_score = 0.0
+                    g.manual_score = None
+        gb.db.commit()
+
+
+def _read_back(api: Any, assignment: str, res: Result) -> None:
+    from nbgrader.api import MissingEntry
+    with gradebook(api) as gb:
+        try:
+            sub = gb.find_submission(assignment, res.student)
+        except MissingEntry:
+            return
+        res.score, res.max_score = float(sub.score), float(sub.max_score)
+        res.cells = {g.name: float(g.score) for nb in sub.notebooks for g in nb.grades}
+
+
+def grade_assignment(assignment: str, *, root: Path | None = None, students: Sequence[str] | None = None,
+                     sandbox: bool = True, timeout: int | None = None, feedback: bool = True,
+                     progress: bool = True, overrides: Config | None = None) -> list[Result]:
+    """Audit, autograde and return feedback for every (or the given) submission.
+
+    Parameters
+    ----------
+    assignment : str
+        Assignment name, e.g. ``"ps1_quaternions"``.
+    root : Path, optional
+        Course root (default: found from the current folder).
+    students : sequence of str, optional
+        Only these students.
+    sandbox : bool
+        Run the grading kernels under bubblewrap (default True).
+    timeout : int, optional
+        Seconds per cell (default: ``Execute.timeout`` of ``nbgrader_config.py``).
+    feedback, progress : bool
+        Generate feedback; show a progress bar.
+    overrides : traitlets Config, optional
+        Extra nbgrader configuration.
+
+    Returns
+    -------
+    list of Result
+    """
+    import warnings
+
+    from nbgrader.api import MissingEntry
+    from sqlalchemy.exc import SAWarning
+    from tqdm import tqdm
+    # nbgrader's own session handling after a removed submission; harmless
+    warnings.filterwarnings("ignore", category=SAWarning)
+    from nbgrader.coursedir import CourseDirectory
+
+    from .pipeline import load_config
+    root = Path(root) if root else course_root()
+    cd = CourseDirectory(config=load_config(root, overrides))
+    release = Path(cd.format_path(cd.release_directory, ".", assignment))
+    if not release.is_dir():
+        raise SystemExit(f"no release exercises/{assignment}: run "
+                         f"`nbgrader generate_assignment {assignment} --force` first")
+    with tempfile.TemporaryDirectory(prefix="vrmath-grade-") as tmp:
+        cfg = Config()
+        if sandbox:
+            cfg.merge(sandbox_config(root, release, Path(tmp), timeout))
+        elif timeout:
+            cfg.Execute.timeout = timeout
+        if overrides is not None:
+            cfg.merge(overrides)
+        api = nbgrader_api(root, cfg)
+        api.log.setLevel(logging.WARNING)
+        with gradebook(api) as gb:
+            try:
+                gb.find_assignment(assignment)
+            except MissingEntry:
+                raise SystemExit(f"{assignment} is not in the gradebook: run "
+                                 f"`nbgrader generate_assignment {assignment} --force` first") from None
+        names = list(students) if students else _submissions(api, assignment)
+        sub_root = Path(api.coursedir.format_path(api.coursedir.submitted_directory, ".", "."))
+        results = []
+        bar = tqdm(names, desc=f"grading {assignment}", unit="nb", disable=not progress, file=sys.stderr)
+        for student in bar:
+            res = Result(student)
+            res.findings = audit_submission(release, sub_root / student / assignment, assignment)
+            with gradebook(api) as gb:
+                try:
+                    gb.remove_submission(assignment, student)
+                except MissingEntry:
+                    pass
+            out = api.autograde(assignment, student, force=True, create=True)
+            if not out["success"]:
+                res.status = "failed"
+                res.error = (out.get("error") or "")[-2000:]
+            else:
+                _apply_findings(api, assignment, student, res.findings)
+            _read_back(api, assignment, res)
+            results.append(res)
+        if feedback:
+            for res in tqdm(results, desc="feedback", unit="nb", disable=not progress, file=sys.stderr):
+                if res.status == "graded":
+                    out = api.generate_feedback(assignment, res.student, force=True)
+                    if not out["success"]:
+                        res.error = "feedback failed: " + (out.get("error") or "")[-500:]
+    return results
+
+
+def summary_table(results: Sequence[Result]) -> str:
+    """The results as an aligned text table."""
+    rows = [("student", "score", "status", "audit flags")]
+    for r in results:
+        rows.append((r.student, f"{r.score:g} / {r.max_score:g}", r.status, r.flags or "-"))
+    widths = [max(len(row[i]) for row in rows) for i in range(3)]
+    lines = []
+    for n, row in enumerate(rows):
+        lines.append("  ".join(row[i].ljust(widths[i]) for i in range(3)) + "  " + row[3])
+        if n == 0:
+            lines.append("  ".join("-" * w for w in widths) + "  " + "-" * 11)
+    return "\n".join(lines)
+
+
+def _write_reports(root: Path, assignment: str, results: Sequence[Result]) -> Path:
+    from . import grading_dir
+    out = grading_dir(root) / "reports"
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / f"{assignment}.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["student", "score", "max_score", "status", "flags"])
+        for r in results:
+            w.writerow([r.student, r.score, r.max_score, r.status, r.flags])
+    data = [dict(asdict(r), findings=[asdict(f) for f in r.findings]) for r in results]
+    (out / f"{assignment}.json").write_text(json.dumps(data, indent=1))
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point (``vrmath-grade``)."""
+    p = argparse.ArgumentParser(
+        prog="vrmath-grade",
+        description="Audit, autograde (in a bubblewrap sandbox) and return feedback for every "
+                    "submission of an assignment. Run from the course root.")
+    p.add_argument("assignment", help="assignment name, e.g. ps1_quaternions")
+    p.add_argument("--student", action="append", dest="students", help="only this student (repeatable)")
+    p.add_argument("--no-sandbox", action="store_true", help="plain nbgrader kernels (no bubblewrap)")
+    p.add_argument("--timeout", type=int, help="seconds per cell (default from nbgrader_config.py)")
+    p.add_argument("--no-feedback", action="store_true", help="skip generate_feedback")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    a = p.parse_args(argv)
+    root = course_root()
+    results = grade_assignment(a.assignment, root=root, students=a.students, sandbox=not a.no_sandbox,
+                               timeout=a.timeout, feedback=not a.no_feedback, progress=not a.quiet)
+    print(summary_table(results))
+    out = _write_reports(root, a.assignment, results)
+    failed = [r for r in results if r.status != "graded"]
+    for r in failed:
+        print(f"\n{r.student}: grading failed (score 0):\n{r.error}", file=sys.stderr)
+    print(f"\n{len(results)} submission(s), {len(failed)} failed; reports in {out}")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
