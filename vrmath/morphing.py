@@ -1,0 +1,327 @@
+"""Morphing: linear vertex interpolation between poses, and blend shapes (morph targets).
+
+* **Vertex morph** between two poses of the same mesh, ``p(s) = (1 - s) p0 + s p1`` with
+  ``s = (t - t0) / (t1 - t0)``; normals are interpolated the same way and re-normalised
+  (a linear mix of unit vectors is shorter than one).
+* **Blend shapes**: a neutral mesh ``N`` and targets ``P_i`` of the same topology give
+
+      M = N + sum_i w_i (P_i - N).
+
+  The weights are free: negative weights and weights above one extrapolate, and any
+  number of targets superpose.  ``D_i = P_i - N`` are the *deltas*; a target that moves
+  only a few vertices (a blink) is best stored as sparse deltas
+  (:func:`blend_shape_deltas` with ``sparse=True``).
+
+Arrays: positions ``(V, 3)``; targets ``(K, V, 3)``; weights ``(K,)`` for one frame or
+``(F, K)`` for ``F`` frames at once (the result is then ``(F, V, 3)``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._kernels import kernel
+from ._validate import as_float_array, check_finite
+
+__all__ = [
+    "morph",
+    "morph_normals",
+    "morph_parameter",
+    "blend_shapes",
+    "blend_shape_deltas",
+    "SparseDeltas",
+    "target_support",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def _positions(x: ArrayLike, name: str) -> FloatArray:
+    a = as_float_array(x, name, last=3)
+    if a.ndim != 2:
+        raise ValueError(f"{name} must have shape (V, 3), got shape {a.shape}")
+    check_finite(a, name)
+    return a
+
+
+def _same_topology(a: FloatArray, b: FloatArray, na: str, nb: str) -> None:
+    if a.shape[-2:] != b.shape[-2:]:
+        raise ValueError(
+            f"{na} and {nb} must have the same topology (the same number of vertices), but "
+            f"{na} has {a.shape[-2]} vertices and {nb} has {b.shape[-2]}"
+        )
+
+
+def morph_parameter(t: ArrayLike, t0: float, t1: float) -> FloatArray:
+    """``s = (t - t0) / (t1 - t0)``: 0 at the first key pose, 1 at the second.
+
+    Examples
+    --------
+    >>> float(morph_parameter(1.5, 1.0, 3.0))
+    0.25
+    """
+    ta = as_float_array(t, "t")
+    check_finite(ta, "t")
+    if not (np.isfinite(t0) and np.isfinite(t1)) or t0 == t1:
+        raise ValueError(f"t0 and t1 must be finite and differ, got t0={t0!r}, t1={t1!r}")
+    return (ta - t0) / (t1 - t0)
+
+
+def morph(p0: ArrayLike, p1: ArrayLike, s: ArrayLike) -> FloatArray:
+    """Linear vertex morph ``(1 - s) p0 + s p1`` between two poses of one mesh.
+
+    Parameters
+    ----------
+    p0, p1 : array_like, shape (V, 3)
+        The two key poses (same vertex order).
+    s : array_like, shape (...)
+        Morph parameters, ``s = (t - t0) / (t1 - t0)`` (see :func:`morph_parameter`);
+        values outside ``[0, 1]`` extrapolate.
+
+    Returns
+    -------
+    ndarray, shape (..., V, 3)
+
+    Examples
+    --------
+    >>> morph([[0.0, 0, 0]], [[2.0, 0, 0]], [0.5, 1.5])
+    array([[[1., 0., 0.]],
+    <BLANKLINE>
+           [[3., 0., 0.]]])
+    """
+    a, b = _positions(p0, "p0"), _positions(p1, "p1")
+    _same_topology(a, b, "p0", "p1")
+    sa = as_float_array(s, "s")
+    check_finite(sa, "s")
+    sa = sa[..., None, None]
+    return (1.0 - sa) * a + sa * b
+
+
+def morph_normals(n0: ArrayLike, n1: ArrayLike, s: ArrayLike) -> FloatArray:
+    """Interpolate unit normals linearly and re-normalise them.
+
+    Parameters
+    ----------
+    n0, n1 : array_like, shape (V, 3)
+        Unit normals of the two key poses.
+    s : array_like, shape (...)
+        Morph parameters, as for :func:`morph`.
+
+    Returns
+    -------
+    ndarray, shape (..., V, 3)
+        Unit normals.
+
+    Raises
+    ------
+    ValueError
+        If a mixed normal has zero length (opposite normals at ``s = 0.5``): it has no
+        direction.
+
+    Examples
+    --------
+    >>> morph_normals([[1.0, 0, 0]], [[0.0, 1, 0]], 0.5).round(6)
+    array([[0.707107, 0.707107, 0.      ]])
+    """
+    m = morph(n0, n1, s)
+    length = np.linalg.norm(m, axis=-1, keepdims=True)
+    if np.any(length < 1e-12):
+        idx = np.argwhere(length[..., 0] < 1e-12)[0]
+        raise ValueError(
+            f"morph_normals: the interpolated normal at index {tuple(int(i) for i in idx)} has "
+            "zero length (n0 and n1 point in opposite directions there), so it has no direction"
+        )
+    return m / length
+
+
+# --------------------------------------------------------------------------------------
+# blend shapes
+# --------------------------------------------------------------------------------------
+@dataclass
+class SparseDeltas:
+    """Blend-shape deltas that store only the vertices each target moves (CSR layout).
+
+    Target ``k`` moves the vertices ``vertex[indptr[k]:indptr[k+1]]`` by
+    ``delta[indptr[k]:indptr[k+1]]``.
+
+    Attributes
+    ----------
+    indptr : ndarray (K + 1,) of int
+    vertex : ndarray (nnz,) of int
+    delta : ndarray (nnz, 3)
+    n_vertices : int
+    """
+
+    indptr: NDArray[np.int64]
+    vertex: NDArray[np.int64]
+    delta: FloatArray
+    n_vertices: int
+
+    @property
+    def n_targets(self) -> int:
+        return len(self.indptr) - 1
+
+    def support(self, k: int) -> NDArray[np.int64]:
+        """Indices of the vertices moved by target ``k``."""
+        return self.vertex[self.indptr[k]: self.indptr[k + 1]]
+
+    def to_dense(self) -> FloatArray:
+        """The deltas as an array ``(K, V, 3)``."""
+        out = np.zeros((self.n_targets, self.n_vertices, 3))
+        for k in range(self.n_targets):
+            out[k, self.support(k)] = self.delta[self.indptr[k]: self.indptr[k + 1]]
+        return out
+
+
+def _targets(neutral: FloatArray, targets: ArrayLike, name: str = "targets") -> FloatArray:
+    T = as_float_array(targets, name, last=3)
+    if T.ndim != 3:
+        raise ValueError(f"{name} must have shape (K, V, 3), got shape {T.shape}")
+    _same_topology(neutral, T, "neutral", name)
+    return T
+
+
+def blend_shape_deltas(neutral: ArrayLike, targets: ArrayLike, *, sparse: bool = False,
+                       tol: float = 0.0) -> FloatArray | SparseDeltas:
+    """Deltas ``D_i = P_i - N`` of absolute targets, dense or sparse.
+
+    Parameters
+    ----------
+    neutral : array_like, shape (V, 3)
+    targets : array_like, shape (K, V, 3)
+        Absolute target poses.
+    sparse : bool, default False
+        Return :class:`SparseDeltas` holding only the vertices that move.
+    tol : float, default 0
+        With ``sparse``, a vertex counts as moved if ``|D_i| > tol``.
+
+    Returns
+    -------
+    ndarray (K, V, 3) or SparseDeltas
+
+    Examples
+    --------
+    >>> d = blend_shape_deltas([[0.0, 0, 0], [1, 0, 0]], [[[0.0, 0, 0], [1, 1, 0]]], sparse=True)
+    >>> d.support(0), d.delta
+    (array([1]), array([[0., 1., 0.]]))
+    """
+    N = _positions(neutral, "neutral")
+    T = _targets(N, targets)
+    check_finite(T, "targets")
+    D = T - N
+    if not sparse:
+        return D
+    moved = np.linalg.norm(D, axis=-1) > tol
+    counts = moved.sum(axis=1)
+    indptr = np.r_[0, np.cumsum(counts)].astype(np.int64)
+    k_idx, v_idx = np.nonzero(moved)
+    return SparseDeltas(indptr, v_idx.astype(np.int64), np.ascontiguousarray(D[k_idx, v_idx]),
+                        N.shape[0])
+
+
+def target_support(neutral: ArrayLike, targets: ArrayLike, tol: float = 0.0) -> list[NDArray[np.int64]]:
+    """For each target, the indices of the vertices it moves (``|P_i - N| > tol``).
+
+    Examples
+    --------
+    >>> target_support([[0.0, 0, 0], [1, 0, 0]], [[[0.0, 0, 0], [1, 1, 0]], [[1.0, 0, 0], [1, 0, 0]]])
+    [array([1]), array([0])]
+    """
+    d = blend_shape_deltas(neutral, targets, sparse=True, tol=tol)
+    return [d.support(k) for k in range(d.n_targets)]
+
+
+@kernel
+def _sparse_blend_kernel(neutral, indptr, vertex, delta, W, out):  # pragma: no cover
+    """out[f] = N + sum_k W[f, k] D_k, visiting only the stored vertices of each D_k."""
+    for f in range(W.shape[0]):
+        out[f, :, :] = neutral
+        for k in range(W.shape[1]):
+            w = W[f, k]
+            if w == 0.0:
+                continue
+            for j in range(indptr[k], indptr[k + 1]):
+                v = vertex[j]
+                out[f, v, 0] += w * delta[j, 0]
+                out[f, v, 1] += w * delta[j, 1]
+                out[f, v, 2] += w * delta[j, 2]
+
+
+def blend_shapes(neutral: ArrayLike, targets: Any, weights: ArrayLike, *,
+                 deltas: bool = False) -> FloatArray:
+    """Blend shapes ``M = N + sum_i w_i (P_i - N)`` for one or many frames.
+
+    Parameters
+    ----------
+    neutral : array_like, shape (V, 3)
+        The neutral mesh ``N``.
+    targets : array_like (K, V, 3), or SparseDeltas
+        Absolute target poses ``P_i`` (default); with ``deltas=True`` the deltas
+        ``D_i = P_i - N`` instead; or the :class:`SparseDeltas` of
+        :func:`blend_shape_deltas`.
+    weights : array_like, shape (K,) or (F, K)
+        One weight per target, for one frame or for ``F`` frames.  Any real values:
+        negative and above one extrapolate.
+    deltas : bool, default False
+        Whether a dense ``targets`` array holds deltas rather than absolute poses.
+
+    Returns
+    -------
+    ndarray, shape (V, 3) or (F, V, 3)
+
+    Raises
+    ------
+    ValueError
+        For mismatched topology (targets with another number of vertices), a number of
+        weights that differs from the number of targets, or non-finite input.
+
+    Notes
+    -----
+    For absolute targets the sum is evaluated as ``(1 - sum_i w_i) N + sum_i w_i P_i``,
+    the same linear function without forming the deltas each frame; with it zero weights
+    give ``N`` and a single weight of one gives ``P_i`` exactly.
+
+    Examples
+    --------
+    >>> N = [[0.0, 0, 0]]; P = [[[1.0, 0, 0]], [[0, 2.0, 0]]]
+    >>> blend_shapes(N, P, [0.5, -1.0])                        # half of one, minus the other
+    array([[ 0.5, -2. ,  0. ]])
+    >>> blend_shapes(N, P, [[0, 0], [1, 1]]).shape              # two frames at once
+    (2, 1, 3)
+    """
+    N = _positions(neutral, "neutral")
+    w = as_float_array(weights, "weights")
+    check_finite(w, "weights")
+    if w.ndim not in (1, 2):
+        raise ValueError(f"weights must have shape (K,) or (F, K), got shape {w.shape}")
+    if isinstance(targets, SparseDeltas):
+        K = targets.n_targets
+        if targets.n_vertices != N.shape[0]:
+            raise ValueError(
+                f"neutral and targets must have the same topology, but neutral has "
+                f"{N.shape[0]} vertices and the sparse deltas were made for {targets.n_vertices}"
+            )
+    else:
+        T = _targets(N, targets)
+        K = T.shape[0]
+    if w.shape[-1] != K:
+        raise ValueError(
+            f"weights must have one entry per target ({K} targets), got shape {w.shape}"
+        )
+    W = np.ascontiguousarray(np.atleast_2d(w))
+    if isinstance(targets, SparseDeltas):
+        out = np.empty((W.shape[0],) + N.shape)
+        _sparse_blend_kernel(np.ascontiguousarray(N), targets.indptr, targets.vertex,
+                             targets.delta, W, out)
+    elif deltas:
+        out = (W @ T.reshape(K, -1)).reshape((W.shape[0],) + N.shape) + N
+    else:
+        out = (W @ T.reshape(K, -1)).reshape((W.shape[0],) + N.shape)
+        out += (1.0 - W.sum(axis=1))[:, None, None] * N
+    if not np.isfinite(out).all():
+        check_finite(T if not isinstance(targets, SparseDeltas) else targets.delta, "targets")
+        raise ValueError("blend_shapes: the result is not finite")  # pragma: no cover
+    return out[0] if w.ndim == 1 else out
