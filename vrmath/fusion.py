@@ -19,7 +19,12 @@ The lecture's story, one function per step:
    benchmark in ``benchmarks/bench_fusion.py``).
 
 How good an estimate is: :func:`inclination_error`, :func:`heading_error`,
-:func:`orientation_error` and :func:`rmse`.  Synthetic recordings with a known truth:
+:func:`orientation_error` and :func:`rmse`.  A 6-axis filter cannot know which way the
+reference's world faces, so its heading is off by an unknown constant: the heading and
+total errors first remove it (:func:`heading_offset`, the circular mean over the valid
+rows of the heading part of ``q_ref q_est*``; :func:`align_heading` applies it).  The
+inclination error needs no alignment, since a turn of the world about the vertical
+does not change where up is.  Synthetic recordings with a known truth:
 :func:`simulate_imu`.
 
 Conventions (as everywhere in vrmath): quaternions ``[w, x, y, z]``, Hamilton product,
@@ -53,6 +58,7 @@ from .quaternion import (
 
 __all__ = [
     "GRAVITY",
+    "ROBUST_DEFAULTS",
     "ImuRecording",
     "integrate_gyro",
     "accel_tilt",
@@ -727,7 +733,12 @@ def robust_complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike
 
     Same inputs and output as :func:`complementary_filter`.  Its parameters are
     physical (seconds, rad/s, m/s^2), so they mean the same at any sample rate, and
-    they are fixed once (:data:`ROBUST_DEFAULTS`) for every recording.
+    they are fixed once (:data:`ROBUST_DEFAULTS`) for every recording.  How they were
+    chosen: the rest thresholds are the usual ones (2 deg/s, 0.5 m/s^2, 1.5 s);
+    ``tau_acc`` and ``tau_motion`` come from a coarse scan (2-8 s; 50 s to off) on the
+    four BROAD trials of the benchmark, where every combination of ``tau_acc`` from 3
+    to 5 s and ``tau_motion`` from 50 s to off meets the course's targets; the
+    reference is never used inside the filter.
 
     Why the plain filter fails on real recordings, and what this one does instead:
 
