@@ -210,6 +210,19 @@ def test_fetch_other_trials_need_a_checksum(tmp_path):
     assert datasets.load_broad_trial(path).sampling_rate == 100.0
 
 
+def test_fetch_reports_download_failures(tmp_path):
+    with _Server(tmp_path) as server:           # serves an empty folder: 404
+        with pytest.raises(ConnectionError, match="could not download BROAD trial"):
+            datasets.fetch_broad_trial("25_disturbed_tapping_B", cache_dir=tmp_path / "c",
+                                       base_url=server.url)
+        url = server.url
+    # the server is gone: nothing listens on that port any more
+    with pytest.raises(ConnectionError, match=url.rstrip("/")):
+        datasets.fetch_broad_trial("25_disturbed_tapping_B", cache_dir=tmp_path / "c",
+                                   base_url=url)
+    assert not (tmp_path / "c" / "25_disturbed_tapping_B.hdf5").exists()
+
+
 def test_cache_dir_follows_the_environment(tmp_path, monkeypatch):
     monkeypatch.setenv("VRMATH_CACHE", str(tmp_path))
     assert datasets.broad_cache_dir() == tmp_path / "broad"

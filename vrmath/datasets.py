@@ -197,6 +197,8 @@ def fetch_broad_trial(name: str, *, cache_dir: str | os.PathLike | None = None,
     ValueError
         For an unknown trial without ``sha256``, or a download whose checksum does not
         match (nothing is kept then).
+    ConnectionError
+        If the file cannot be downloaded (no network, not found at ``base_url``).
 
     Examples
     --------
@@ -225,6 +227,14 @@ def fetch_broad_trial(name: str, *, cache_dir: str | os.PathLike | None = None,
     base = base_url if base_url is not None else BROAD_BASE_URL
     url = base.rstrip("/") + "/" + stem + ".hdf5"
     folder = Path(cache_dir) if cache_dir is not None else broad_cache_dir()
-    path = pooch.retrieve(url, known_hash=f"sha256:{sha}", fname=stem + ".hdf5",
-                          path=folder, progressbar=progress)
+    import requests  # pooch's own HTTP client
+
+    try:
+        path = pooch.retrieve(url, known_hash=f"sha256:{sha}", fname=stem + ".hdf5",
+                              path=folder, progressbar=progress)
+    except requests.exceptions.RequestException as exc:
+        raise ConnectionError(
+            f"could not download BROAD trial {stem!r} from {url} ({exc}); check the "
+            "network, or point base_url at a copy of the files"
+        ) from exc
     return Path(path)
