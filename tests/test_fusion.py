@@ -474,3 +474,24 @@ def test_bad_flatland_input():
         F.flatland_complementary_filter([0.0, 0.0], [[G, 0.0]], 0.01)
     with pytest.raises(ValueError, match=r"alpha must be in \[0, 1\]"):
         F.flatland_complementary_filter([0.0], [[G, 0.0]], 0.01, alpha=-0.1)
+
+
+def test_kernels_run_the_same_as_plain_python():
+    # the compiled loops are the Python on the page: same numbers with numba or without
+    rec = _wobble(300)
+    d = np.full(300, rec.dt)
+    q0 = F.accel_tilt(rec.accel[0])
+    out_jit, out_py = np.empty((300, 4)), np.empty((300, 4))
+    F._complementary_kernel(rec.gyro, rec.accel, d, 0.98, q0, out_jit)
+    F._complementary_kernel.py_func(rec.gyro, rec.accel, d, 0.98, q0, out_py)
+    np.testing.assert_allclose(out_jit, out_py, atol=1e-13)
+    F._integrate_kernel(rec.gyro, d, q0, out_jit)
+    F._integrate_kernel.py_func(rec.gyro, d, q0, out_py)
+    np.testing.assert_allclose(out_jit, out_py, atol=1e-13)
+    q_jit, b_jit = F.robust_complementary_filter(rec.gyro, rec.accel, rec.dt, return_bias=True)
+    params = np.array([4.0, 50.0, 2.0, 0.035, 0.5, 1.5, 0.5, 0.0, 0.0, 0.0])
+    b_py = np.empty((300, 3))
+    qi = vrmath.quat_conjugate(vrmath.quat_exp(rec.gyro[0] * rec.dt))
+    F._robust_kernel.py_func(rec.gyro, rec.accel, d, q0, qi, params, out_py, b_py)
+    np.testing.assert_allclose(q_jit, out_py, atol=1e-13)
+    np.testing.assert_allclose(b_jit, b_py, atol=1e-15)
