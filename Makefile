@@ -23,5 +23,10 @@ test: setup
 bench: setup
 	$(PY) benchmarks/run_all.py
 
+# Offline reveal.js decks of the lectures in slides/ (reveal.js, MathJax, require.js
+# from local npm copies in slides/_vendor, fetched on the first run).
+slides: setup
+	$(PY) tools/build_slides.py
+
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

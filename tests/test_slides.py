@@ -1,0 +1,86 @@
+"""`make slides` builds an offline reveal.js deck per lecture: nothing loads from the web."""
+from __future__ import annotations
+
+import re
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+from urllib.parse import unquote, urlsplit
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SLIDES = REPO / "slides"
+LECTURES = sorted((REPO / "lectures").glob("[0-9][0-9]_*.ipynb"))
+
+
+class Refs(HTMLParser):
+    """Collects the URLs of scripts, style sheets and images of a page."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.scripts: list[str] = []
+        self.styles: list[str] = []
+        self.images: list[str] = []
+        self.sections = 0
+
+    def handle_starttag(self, tag, attrs):
+        a = dict(attrs)
+        if tag == "script" and a.get("src"):
+            self.scripts.append(a["src"])
+        if tag == "link" and a.get("href"):
+            self.styles.append(a["href"])
+        if tag == "img" and a.get("src"):
+            self.images.append(a["src"])
+        if tag == "section":
+            self.sections += 1
+
+
+def _remote(url: str) -> bool:
+    return bool(re.match(r"(?i)^(https?:)?//", url.strip()))
+
+
+@pytest.fixture(scope="module")
+def decks():
+    proc = subprocess.run(["make", "-s", "slides"], cwd=REPO, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    return {nb.stem: SLIDES / f"{nb.stem}.slides.html" for nb in LECTURES}
+
+
+@pytest.mark.slow
+def test_every_lecture_has_an_offline_deck(decks):
+    for stem, deck in decks.items():
+        assert deck.is_file(), f"no deck for {stem}"
+        html = deck.read_text()
+        refs = Refs()
+        refs.feed(html)
+        assert refs.sections > 5, f"{stem}: only {refs.sections} slides"
+        assert refs.scripts and refs.styles, f"{stem}: no scripts or styles at all?"
+        for url in refs.scripts + refs.styles:
+            assert not _remote(url), f"{stem} loads {url} from the web"
+            local = deck.parent / unquote(urlsplit(url).path)
+            assert local.is_file(), f"{stem} refers to {url}, which is not there"
+            if local.suffix == ".css":
+                css = local.read_text(errors="replace")
+                imports = re.findall(r"@import\s+(?:url\()?['\"]?([^'\")\s;]+)", css)
+                assert not [u for u in imports if _remote(u)], f"{local.name} imports from the web"
+        # no script that builds a remote script or style URL at run time
+        assert not re.search(r"['\"]https?://[^'\"]+\.(?:m?js|css)(?:\?[^'\"]*)?['\"]", html), \
+            f"{stem} injects a remote script or style"
+        assert not [u for u in refs.images if _remote(u)], f"{stem} shows remote images"
+
+
+@pytest.mark.slow
+def test_scenes_are_static_images_in_the_decks(decks):
+    import nbformat
+
+    for nb in LECTURES:
+        cells = nbformat.read(nb, as_version=4).cells
+        n_scenes = sum(bool(re.search(r"^(?!plt\.)\w+\.show\(\)\s*$", c.source, re.M))
+                       for c in cells if c.cell_type == "code")
+        html = decks[nb.stem].read_text()
+        n_png = html.count("data:image/png;base64,")
+        assert n_scenes >= 1 and n_png >= n_scenes, f"{nb.stem}: {n_png} images, {n_scenes} scenes"
+        assert "application/vnd.jupyter.widget-view+json" not in html
+        assert "MathJax.js" in html and "reveal.js" in html
