@@ -71,6 +71,7 @@ RIGID_TOL = 1e-5
 
 # return codes of the kernels below
 _OK, _NEGATIVE, _BAD_SUM, _BAD_INDEX, _NONFINITE, _ZERO_BLEND = 0, 1, 2, 3, 4, 5
+_NO_NORMALS = np.empty((0, 3))
 
 
 class SparseWeights(NamedTuple):
@@ -422,51 +423,85 @@ def skinning_transforms(pose: ArrayLike, inverse_bind: ArrayLike) -> FloatArray:
 # --------------------------------------------------------------------------------------
 @kernel
 def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no cover
-    """u = (sum_k w_k T_k) p for each vertex; normals by the cofactor matrix of the blend."""
+    """u = sum_k w_k (T_k p) for each vertex; normals by the cofactor matrix of the blend."""
     n_bones = T.shape[0]
-    M = np.zeros((3, 4))
-    acc = 0.0
     for v in range(P.shape[0]):
-        M[:, :] = 0.0
+        x, y, z = P[v, 0], P[v, 1], P[v, 2]
+        ux = uy = uz = 0.0
+        # the blended 3x3 part, needed only for normals
+        m00 = m01 = m02 = m10 = m11 = m12 = m20 = m21 = m22 = 0.0
         total = 0.0
         for k in range(idx.shape[1]):
             w = W[v, k]
             if w == 0.0:
                 continue
+            b = idx[v, k]
             if w < 0.0:
                 return _NEGATIVE
-            b = idx[v, k]
             if b < 0 or b >= n_bones:
                 return _BAD_INDEX
             total += w
-            for i in range(3):
-                for j in range(4):
-                    M[i, j] += w * T[b, i, j]
+            ux += w * (T[b, 0, 0] * x + T[b, 0, 1] * y + T[b, 0, 2] * z + T[b, 0, 3])
+            uy += w * (T[b, 1, 0] * x + T[b, 1, 1] * y + T[b, 1, 2] * z + T[b, 1, 3])
+            uz += w * (T[b, 2, 0] * x + T[b, 2, 1] * y + T[b, 2, 2] * z + T[b, 2, 3])
+            if with_normals:
+                m00 += w * T[b, 0, 0]; m01 += w * T[b, 0, 1]; m02 += w * T[b, 0, 2]
+                m10 += w * T[b, 1, 0]; m11 += w * T[b, 1, 1]; m12 += w * T[b, 1, 2]
+                m20 += w * T[b, 2, 0]; m21 += w * T[b, 2, 1]; m22 += w * T[b, 2, 2]
         if not abs(total - 1.0) <= tol:
             return _NONFINITE if total != total else _BAD_SUM
-        x, y, z = P[v, 0], P[v, 1], P[v, 2]
-        for i in range(3):
-            out_p[v, i] = M[i, 0] * x + M[i, 1] * y + M[i, 2] * z + M[i, 3]
-        acc += out_p[v, 0] + out_p[v, 1] + out_p[v, 2]
+        out_p[v, 0], out_p[v, 1], out_p[v, 2] = ux, uy, uz
         if with_normals:
-            # normals transform with the cofactor matrix det(A) A^-T, which is A itself
-            # for a rotation and stays right when the blend is no longer one
+            # normals transform with the cofactor matrix det(A) A^-T: the matrix itself
+            # for a rotation, and still right when the blend is not one
             nx, ny, nz = N[v, 0], N[v, 1], N[v, 2]
-            c0 = (M[1, 1] * M[2, 2] - M[1, 2] * M[2, 1]) * nx \
-                + (M[1, 2] * M[2, 0] - M[1, 0] * M[2, 2]) * ny \
-                + (M[1, 0] * M[2, 1] - M[1, 1] * M[2, 0]) * nz
-            c1 = (M[2, 1] * M[0, 2] - M[2, 2] * M[0, 1]) * nx \
-                + (M[2, 2] * M[0, 0] - M[2, 0] * M[0, 2]) * ny \
-                + (M[2, 0] * M[0, 1] - M[2, 1] * M[0, 0]) * nz
-            c2 = (M[0, 1] * M[1, 2] - M[0, 2] * M[1, 1]) * nx \
-                + (M[0, 2] * M[1, 0] - M[0, 0] * M[1, 2]) * ny \
-                + (M[0, 0] * M[1, 1] - M[0, 1] * M[1, 0]) * nz
+            c0 = (m11 * m22 - m12 * m21) * nx + (m12 * m20 - m10 * m22) * ny \
+                + (m10 * m21 - m11 * m20) * nz
+            c1 = (m21 * m02 - m22 * m01) * nx + (m22 * m00 - m20 * m02) * ny \
+                + (m20 * m01 - m21 * m00) * nz
+            c2 = (m01 * m12 - m02 * m11) * nx + (m02 * m10 - m00 * m12) * ny \
+                + (m00 * m11 - m01 * m10) * nz
             length = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
             if length == 0.0:
                 out_n[v, 0], out_n[v, 1], out_n[v, 2] = 0.0, 0.0, 0.0
             else:
                 out_n[v, 0], out_n[v, 1], out_n[v, 2] = c0 / length, c1 / length, c2 / length
-    return _OK if acc - acc == 0.0 else _NONFINITE
+    return _OK
+
+
+@kernel
+def _lbs_dense_kernel(P, W, T, tol, out_p):  # pragma: no cover
+    """u = sum_b w_b (T_b p) for dense weights, one bone at a time over all vertices.
+
+    With few bones this order is faster: the inner loop over vertices has no branches
+    and the bone's matrix stays in registers, so the compiler can vectorise it.
+    """
+    n_vertices, n_bones = W.shape
+    for v in range(n_vertices):
+        total = 0.0
+        for b in range(n_bones):
+            if W[v, b] < 0.0:
+                return _NEGATIVE
+            total += W[v, b]
+        if not abs(total - 1.0) <= tol:
+            return _NONFINITE if total != total else _BAD_SUM
+        out_p[v, 0], out_p[v, 1], out_p[v, 2] = 0.0, 0.0, 0.0
+    for b in range(n_bones):
+        r00, r01, r02, tx = T[b, 0, 0], T[b, 0, 1], T[b, 0, 2], T[b, 0, 3]
+        r10, r11, r12, ty = T[b, 1, 0], T[b, 1, 1], T[b, 1, 2], T[b, 1, 3]
+        r20, r21, r22, tz = T[b, 2, 0], T[b, 2, 1], T[b, 2, 2], T[b, 2, 3]
+        for v in range(n_vertices):
+            w = W[v, b]
+            x, y, z = P[v, 0], P[v, 1], P[v, 2]
+            out_p[v, 0] += w * (r00 * x + r01 * y + r02 * z + tx)
+            out_p[v, 1] += w * (r10 * x + r11 * y + r12 * z + ty)
+            out_p[v, 2] += w * (r20 * x + r21 * y + r22 * z + tz)
+    return _OK
+
+
+#: Dense weights with at most this many bones go bone by bone (see _lbs_dense_kernel);
+#: with more, skipping the zero weights row by row is faster.
+_DENSE_BY_BONE = 4
 
 
 @kernel
@@ -594,9 +629,12 @@ def linear_blend_skinning(vertices: ArrayLike, weights: Any, bone_transforms: Ar
     """
     P, idx, w, dense, T, N = _skin_args(vertices, weights, bone_transforms, normals)
     out_p = np.empty_like(P)
-    out_n = np.empty_like(P) if N is not None else np.empty((0, 3))
-    status = _lbs_kernel(P, N if N is not None else out_n, idx, w, T, WEIGHT_SUM_TOL,
-                         N is not None, out_p, out_n)
+    if dense and N is None and T.shape[0] <= _DENSE_BY_BONE:
+        status = _lbs_dense_kernel(P, w, T, WEIGHT_SUM_TOL, out_p)
+    else:
+        out_n = np.empty_like(P) if N is not None else _NO_NORMALS
+        status = _lbs_kernel(P, N if N is not None else out_n, idx, w, T, WEIGHT_SUM_TOL,
+                             N is not None, out_p, out_n)
     if status != _OK:
         _raise_weights(status, idx, w, dense, T.shape[0])
         raise ValueError("linear_blend_skinning produced non-finite positions")

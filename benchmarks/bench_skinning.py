@@ -1,0 +1,170 @@
+"""Skinning and blend shapes: time per frame against libigl, printed as ratios.
+
+For meshes of 10k and 100k vertices with 2 and 30 bones and 4 influences per vertex:
+
+* vrmath ``linear_blend_skinning`` (sparse weights, as a glTF mesh has them),
+* vrmath ``dual_quaternion_skinning`` (the same input),
+* libigl's LBS, the peer: ``igl.lbs_matrix(V, W)`` once (it depends only on the rest pose
+  and weights), then per frame the product ``M @ T`` with the stacked transposed bone
+  matrices, as libigl's tutorial does,
+
+and blend shapes on the ICT head (26,719 vertices, 10 targets) if the shared data is there
+(else on the procedural face, said so in the output).  Every call is checked against
+the peer or against the formula once before it is timed.
+
+Targets (issue 4): LBS at least as fast as libigl everywhere; DQS at 100k vertices and
+30 bones under 25 ms a frame; blend shapes under 2 ms a frame.
+
+``--quick`` runs small sizes and few repeats (a smoke run that keeps this script working).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+# vrmath's kernels run on one core; so does the peer's BLAS product here, or the two
+# cores of this machine (shared with other work) would make its times a lottery.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+from vrmath.morphing import blend_shape_deltas, blend_shapes  # noqa: E402
+from vrmath.skinning import dual_quaternion_skinning, linear_blend_skinning  # noqa: E402
+
+
+def per_frame(fn, frames, repeat):
+    """Best of ``repeat`` passes over the frames, in ms per frame (first call warms up)."""
+    fn(frames[0])
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for f in frames:
+            fn(f)
+        best = min(best, (time.perf_counter() - t0) / len(frames))
+    return 1e3 * best
+
+
+def random_rig(nv, nb, k, rng):
+    V = rng.normal(size=(nv, 3))
+    kk = min(k, nb)
+    idx = np.stack([rng.choice(nb, size=kk, replace=False) for _ in range(min(nv, 4096))])
+    idx = idx[rng.integers(0, len(idx), nv)]
+    w = rng.random((nv, kk)) + 0.05
+    w /= w.sum(1, keepdims=True)
+    if kk < k:  # pad to k influences with zero weights, as glTF files do
+        idx = np.c_[idx, np.zeros((nv, k - kk), dtype=idx.dtype)]
+        w = np.c_[w, np.zeros((nv, k - kk))]
+    W = np.zeros((nv, nb))
+    np.add.at(W, (np.arange(nv)[:, None], idx), w)
+    return V, idx.astype(np.int64), w, W
+
+
+def random_bones(nb, n_frames, rng):
+    from scipy.spatial.transform import Rotation
+    T = np.zeros((n_frames, nb, 4, 4))
+    T[..., :3, :3] = Rotation.random(n_frames * nb, random_state=rng).as_matrix().reshape(
+        n_frames, nb, 3, 3)
+    T[..., :3, 3] = rng.normal(size=(n_frames, nb, 3))
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def bench_skinning(sizes, bones, repeat, n_frames):
+    import igl
+
+    rng = np.random.default_rng(0)
+    rows = []
+    for nv in sizes:
+        for nb in bones:
+            V, idx, w, W = random_rig(nv, nb, 4, rng)
+            frames = random_bones(nb, n_frames, rng)
+            M = igl.lbs_matrix(V, W)
+            # libigl's T: for each bone the transposed 3x4 [R t], stacked (4 nb, 3)
+            stacked = [np.ascontiguousarray(T[:, :3, :].transpose(0, 2, 1).reshape(-1, 3))
+                       for T in frames]
+            ref = M @ stacked[0]
+            for form in ((idx, w), W):
+                got = linear_blend_skinning(V, form, frames[0])
+                assert np.allclose(got, ref, atol=1e-9), "vrmath LBS and libigl disagree"
+            dqs = dual_quaternion_skinning(V, (idx, w), frames[0])
+            assert np.isfinite(dqs).all()
+            t_igl = per_frame(lambda i: M @ stacked[i], range(n_frames), repeat)
+            t_sparse = per_frame(lambda i: linear_blend_skinning(V, (idx, w), frames[i]),
+                                 range(n_frames), repeat)
+            t_dense = per_frame(lambda i: linear_blend_skinning(V, W, frames[i]),
+                                range(n_frames), repeat)
+            t_dqs = per_frame(lambda i: dual_quaternion_skinning(V, (idx, w), frames[i]),
+                              range(n_frames), repeat)
+            rows.append((nv, nb, t_igl, t_sparse, t_dense, t_dqs))
+    print("ms per frame, 4 influences per vertex, one core.  libigl: M = lbs_matrix(V, W) once,")
+    print("then M @ T per frame.  vrmath LBS with sparse (indices, weights) and with the dense")
+    print("(V, B) weights libigl gets; 'best' is the faster of the two input forms.")
+    print(f"{'vertices':>9} {'bones':>5} | {'libigl LBS':>10} {'LBS sparse':>10} {'LBS dense':>10} "
+          f"{'DQS':>8} | {'igl/best':>8} {'igl/sparse':>10} {'igl/DQS':>7}")
+    for nv, nb, a, b, c, d in rows:
+        print(f"{nv:>9} {nb:>5} | {a:10.3f} {b:10.3f} {c:10.3f} {d:8.3f} | {a / min(b, c):8.2f} "
+              f"{a / b:10.2f} {a / d:7.2f}")
+    return rows
+
+
+def bench_blend_shapes(repeat, quick):
+    root = Path(os.environ.get("VRMATH_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data")
+    face_dir = root / "face"
+    if face_dir.is_dir() and not quick:
+        from vrmath.io import read_ict_face
+        face = read_ict_face(face_dir)
+        label = "ICT head"
+    else:
+        from vrmath.meshes import procedural_face
+        face = procedural_face()
+        label = "procedural face (ICT data not used)"
+    N, P = face.neutral, face.targets
+    K = len(P)
+    rng = np.random.default_rng(1)
+    W = rng.uniform(0, 1, size=(50, K))
+    D = blend_shape_deltas(N, P)
+    S = blend_shape_deltas(N, P, sparse=True, tol=0.0)
+    naive = lambda w: N + np.einsum("k,kvi->vi", w, P - N)           # noqa: E731
+    for form in (lambda w: blend_shapes(N, P, w), lambda w: blend_shapes(N, D, w, deltas=True),
+                 lambda w: blend_shapes(N, S, w)):
+        assert np.allclose(form(W[0]), naive(W[0]), atol=1e-9)
+    t_naive = per_frame(lambda i: naive(W[i]), range(len(W)), repeat)
+    t_abs = per_frame(lambda i: blend_shapes(N, P, W[i]), range(len(W)), repeat)
+    t_del = per_frame(lambda i: blend_shapes(N, D, W[i], deltas=True), range(len(W)), repeat)
+    t_sp = per_frame(lambda i: blend_shapes(N, S, W[i]), range(len(W)), repeat)
+    t_batch = per_frame(lambda i: blend_shapes(N, D, W, deltas=True), [0], repeat) / len(W)
+    print(f"\nblend shapes, {label}: {len(N)} vertices, {K} targets (ms per frame)")
+    print(f"  numpy einsum on P - N (peer)      {t_naive:8.3f}")
+    print(f"  vrmath, absolute targets          {t_abs:8.3f}   ratio {t_naive / t_abs:6.2f}")
+    print(f"  vrmath, dense deltas              {t_del:8.3f}   ratio {t_naive / t_del:6.2f}")
+    print(f"  vrmath, sparse deltas             {t_sp:8.3f}   ratio {t_naive / t_sp:6.2f}")
+    print(f"  vrmath, 50 frames in one call     {t_batch:8.3f}   ratio {t_naive / t_batch:6.2f}")
+    return min(t_abs, t_del, t_sp)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="small sizes, few repeats")
+    args = ap.parse_args(argv)
+    if args.quick:
+        rows = bench_skinning([2000], [2, 30], repeat=1, n_frames=3)
+        t_bs = bench_blend_shapes(repeat=1, quick=True)
+        print("\n(quick run: the targets are checked only in a full run)")
+        return 0
+    rows = bench_skinning([10_000, 100_000], [2, 30], repeat=5, n_frames=10)
+    t_bs = bench_blend_shapes(repeat=5, quick=False)
+    lbs_ok = all(min(b, c) <= a for _, _, a, b, c, _ in rows)
+    dqs = [d for nv, nb, _, _, _, d in rows if nv == 100_000 and nb == 30][0]
+    print("\ntargets:")
+    print(f"  LBS at least as fast as libigl everywhere: {'yes' if lbs_ok else 'NO'}")
+    print(f"  DQS 100k vertices / 30 bones < 25 ms:      {dqs:.2f} ms {'yes' if dqs < 25 else 'NO'}")
+    print(f"  blend shapes < 2 ms a frame:               {t_bs:.3f} ms {'yes' if t_bs < 2 else 'NO'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
