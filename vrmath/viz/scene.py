@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import os
+import threading
 from typing import Any
 
 import numpy as np
@@ -224,6 +225,7 @@ class Scene:
         self.readouts: dict[str, str] = {}
         self._text_actors: dict[str, Any] = {}
         self._image = None
+        self.last_refresh_thread: str | None = None
         self._frames = 0
         self._suspended = False
 
@@ -334,6 +336,9 @@ class Scene:
         """Apply the controls, render, and push the new frame to the live image if shown."""
         if self._suspended:
             return
+        # Kept for diagnosis: rendering off the main thread (JupyterLab's comms over
+        # subshells) gives black frames with some GL back ends.
+        self.last_refresh_thread = threading.current_thread().name
         self.apply()
         self.plotter.render()
         self._frames += 1

@@ -1,0 +1,228 @@
+"""A real browser: JupyterLab from this environment, headless Debian Chromium, live scenes.
+
+Starts ``jupyter lab`` from the project's venv on loopback (random free port, a token),
+opens lectures in Chromium driven by playwright (Debian's ``/usr/bin/chromium``; no
+browser is ever downloaded), runs all cells, moves scene sliders with the keyboard and
+judges the scene's element screenshots by pixel statistics before and after.  It prints
+the slider-to-pixels latency (key press to the new frame decoded in the page) and writes
+it to ``build/browser-latency.json``.
+
+It also proves that the environment's ``overrides.json`` is in effect: the server
+reports ``commsOverSubshells = "disabled"``, and slider callbacks run on the kernel's
+main thread.
+"""
+from __future__ import annotations
+
+import io
+import json
+import os
+import secrets
+import shutil
+import socket
+import statistics
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vrmath.viz import frame_stats
+
+pytestmark = [pytest.mark.browser, pytest.mark.slow]
+
+REPO = Path(__file__).resolve().parents[1]
+VENV_BIN = Path(sys.executable).parent
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--no-first-run"]
+PRESSES = 6
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get_json(url: str) -> dict:
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return json.loads(r.read())
+
+
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    assert Path(CHROMIUM).is_file(), "Debian chromium is missing: run tools/bootstrap.sh"
+    jupyter = VENV_BIN / "jupyter"
+    assert jupyter.is_file(), f"no jupyter in {VENV_BIN}"
+    tmp = tmp_path_factory.mktemp("lab")
+    port, token = free_port(), secrets.token_hex(16)
+    env = dict(os.environ,
+               VTK_DEFAULT_OPENGL_WINDOW="vtkOSOpenGLRenderWindow",
+               # fresh user settings and workspaces: only the environment's overrides count
+               JUPYTERLAB_SETTINGS_DIR=str(tmp / "user-settings"),
+               JUPYTERLAB_WORKSPACES_DIR=str(tmp / "workspaces"),
+               JUPYTER_RUNTIME_DIR=str(tmp / "runtime"))
+    env.pop("VRMATH_VIZ_BACKEND", None)
+    if "VRMATH_DATA" not in env and (REPO.parent / "shared" / "data").is_dir():
+        env["VRMATH_DATA"] = str(REPO.parent / "shared" / "data")
+    # JupyterLab saves what it runs: work on a copy, never on the committed lectures.
+    root = tmp / "course"
+    shutil.copytree(REPO / "lectures", root / "lectures",
+                    ignore=shutil.ignore_patterns(".ipynb_checkpoints"))
+    cmd = [str(jupyter), "lab", "--no-browser", "--ip=127.0.0.1", f"--port={port}",
+           "--ServerApp.port_retries=0", f"--IdentityProvider.token={token}",
+           f"--ServerApp.root_dir={root}", "--LabApp.news_url=None"]
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        cmd.append("--allow-root")
+    log = open(tmp / "lab.log", "w")
+    proc = subprocess.Popen(cmd, cwd=root, env=env, stdout=log, stderr=subprocess.STDOUT)
+    base = f"http://127.0.0.1:{port}"
+    try:
+        for _ in range(120):
+            try:
+                get_json(f"{base}/api/status?token={token}")
+                break
+            except OSError:
+                assert proc.poll() is None, (tmp / "lab.log").read_text()[-3000:]
+                time.sleep(0.5)
+        else:
+            pytest.fail("JupyterLab did not start:\n" + (tmp / "lab.log").read_text()[-3000:])
+        yield {"base": base, "token": token, "tmp": tmp}
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+
+
+@pytest.fixture(scope="module")
+def browser(lab):
+    from playwright.sync_api import sync_playwright
+
+    profile = lab["tmp"] / "chromium-profile"
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(
+            str(profile), executable_path=CHROMIUM, args=FLAGS, headless=True,
+            viewport={"width": 1400, "height": 1000})
+        try:
+            yield ctx
+        finally:
+            ctx.close()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+def test_subshell_setting_is_in_effect(lab):
+    """The environment's overrides.json reaches the running JupyterLab."""
+    overrides = VENV_BIN.parent / "share" / "jupyter" / "lab" / "settings" / "overrides.json"
+    assert overrides.is_file(), "tools/bootstrap.sh did not write overrides.json"
+    plugin = "@jupyterlab/apputils-extension:kernels-settings"
+    info = get_json(f"{lab['base']}/lab/api/settings/{plugin}?token={lab['token']}")
+    prop = info["schema"]["properties"]["commsOverSubshells"]
+    assert prop["default"] == "disabled", f"server default is {prop['default']!r}"
+    assert json.loads(info["raw"] or "{}").get("commsOverSubshells", "disabled") == "disabled"
+
+
+def png_to_array(png: bytes) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
+
+
+def check_frame(img: np.ndarray, what: str) -> None:
+    s = frame_stats(img)
+    assert s["black"] < 0.05, f"{what}: {s['black']:.0%} black pixels (broken frame)"
+    assert s["roughness"] < 25, f"{what}: noise (roughness {s['roughness']:.1f})"
+    assert s["std"] > 10 and s["background"] < 0.97, f"{what}: blank frame {s}"
+
+
+def open_and_run(ctx, lab, notebook: str, n_scenes: int):
+    page = ctx.new_page()
+    page.goto(f"{lab['base']}/lab/tree/lectures/{notebook}?token={lab['token']}")
+    page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=60_000)
+    # wait for the kernel before running everything
+    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=60_000)
+    page.get_by_role("menuitem", name="Run", exact=True).click()
+    page.get_by_text("Run All Cells", exact=True).click()
+    page.wait_for_function(
+        f"document.querySelectorAll('img.vrmath-scene').length >= {n_scenes} && "
+        "[...document.querySelectorAll('img.vrmath-scene')].every(i => i.naturalWidth > 0)",
+        timeout=120_000)
+    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=120_000)
+    return page
+
+
+def move_slider(page, scene: int, label: str, presses: int = PRESSES) -> tuple[list, list]:
+    """Press ArrowRight on a slider ``presses`` times; frames and latencies (ms)."""
+    img = page.locator("img.vrmath-scene").nth(scene)
+    img.scroll_into_view_if_needed()
+    box = img.locator("xpath=ancestor::div[contains(@class, 'widget-vbox')][1]")
+    slider = box.locator(".widget-slider", has_text=label).first
+    handle = slider.locator(".noUi-handle").first
+    handle.focus()
+    frames = [png_to_array(img.screenshot())]
+    latencies = []
+    for _ in range(presses):
+        page.evaluate("""(i) => {
+            const img = document.querySelectorAll('img.vrmath-scene')[i];
+            window.__vr = {t0: 0, t1: 0, src: img.src};
+            document.addEventListener('keydown', () => { window.__vr.t0 = performance.now(); },
+                                      {capture: true, once: true});
+            const obs = new MutationObserver(() => {
+                if (img.src === window.__vr.src) return;
+                obs.disconnect();
+                img.decode().then(() => { window.__vr.t1 = performance.now(); });
+            });
+            obs.observe(img, {attributes: true, attributeFilter: ['src']});
+        }""", scene)
+        page.keyboard.press("ArrowRight")
+        page.wait_for_function("window.__vr.t1 > 0", timeout=10_000)
+        latencies.append(page.evaluate("window.__vr.t1 - window.__vr.t0"))
+    frames.append(png_to_array(img.screenshot()))
+    return frames, latencies
+
+
+def report(name: str, latencies: list[float]) -> None:
+    med, worst = statistics.median(latencies), max(latencies)
+    line = (f"slider-to-pixels latency, {name}: median {med:.0f} ms, max {worst:.0f} ms "
+            f"over {len(latencies)} key presses")
+    print(line)
+    out = REPO / "build" / "browser-latency.json"
+    out.parent.mkdir(exist_ok=True)
+    data = json.loads(out.read_text()) if out.is_file() else {}
+    data[name] = {"median_ms": round(med, 1), "max_ms": round(worst, 1),
+                  "samples_ms": [round(x, 1) for x in latencies]}
+    out.write_text(json.dumps(data, indent=1))
+
+
+def ask_kernel(page, code: str) -> str:
+    """Append a cell at the end of the notebook, run it, return its text output."""
+    page.locator(".jp-Notebook .jp-Cell").last.click()
+    page.keyboard.press("Escape")
+    page.keyboard.press("b")
+    page.keyboard.press("Enter")
+    page.keyboard.type(code)
+    page.keyboard.press("Shift+Enter")
+    out = page.locator(".jp-Notebook .jp-Cell").nth(-2).locator(".jp-OutputArea-output")
+    out.first.wait_for(timeout=30_000)
+    return out.first.inner_text()
+
+
+def test_euler_scene_slider_in_the_browser(browser, lab, capsys):
+    page = open_and_run(browser, lab, "02_euler_angles_and_gimbal_lock.ipynb", 1)
+    try:
+        frames, lat = move_slider(page, 0, "yaw about Y")
+        check_frame(frames[0], "Euler scene before")
+        check_frame(frames[1], "Euler scene after the yaw slider")
+        diff = np.abs(frames[0].astype(int) - frames[1].astype(int)).max(axis=2) > 24
+        assert diff.mean() > 0.005, "the slider did not change the picture"
+        with capsys.disabled():
+            report("Euler scene (lecture 02)", lat)
+        # the callbacks ran on the kernel's main thread: no comms over subshells
+        assert ask_kernel(page, "print(scene.last_refresh_thread)").strip() == "MainThread"
+    finally:
+        page.close()
