@@ -66,6 +66,12 @@ def lab(tmp_path_factory):
                JUPYTERLAB_WORKSPACES_DIR=str(tmp / "workspaces"),
                JUPYTER_RUNTIME_DIR=str(tmp / "runtime"))
     env.pop("VRMATH_VIZ_BACKEND", None)
+    # Render every cell (no virtual scrolling), so that scenes far down a lecture exist
+    # as ordinary visible elements.  This is a user setting; overrides.json stays as
+    # bootstrap.sh wrote it.
+    tracker = tmp / "user-settings" / "@jupyterlab" / "notebook-extension"
+    tracker.mkdir(parents=True)
+    (tracker / "tracker.jupyterlab-settings").write_text('{"windowingMode": "none"}')
     if "VRMATH_DATA" not in env and (REPO.parent / "shared" / "data").is_dir():
         env["VRMATH_DATA"] = str(REPO.parent / "shared" / "data")
     # JupyterLab saves what it runs: work on a copy, never on the committed lectures.
@@ -140,26 +146,41 @@ def check_frame(img: np.ndarray, what: str) -> None:
     assert s["std"] > 10 and s["background"] < 0.97, f"{what}: blank frame {s}"
 
 
+def shutdown_kernels(lab) -> None:
+    """Stop every kernel of the server, so that lectures do not share the two cores."""
+    base, token = lab["base"], lab["token"]
+    for session in get_json(f"{base}/api/sessions?token={token}"):
+        req = urllib.request.Request(f"{base}/api/sessions/{session['id']}?token={token}",
+                                     method="DELETE")
+        urllib.request.urlopen(req, timeout=10).close()
+
+
 def open_and_run(ctx, lab, notebook: str, n_scenes: int):
     page = ctx.new_page()
-    page.goto(f"{lab['base']}/lab/tree/lectures/{notebook}?token={lab['token']}")
+    # a fresh workspace per lecture: JupyterLab would otherwise reopen earlier notebooks
+    ws = notebook.split(".")[0]
+    page.goto(f"{lab['base']}/lab/workspaces/{ws}/tree/lectures/{notebook}"
+              f"?reset&token={lab['token']}")
     page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=60_000)
     # wait for the kernel before running everything
-    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=60_000)
+    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle'] >> visible=true",
+                       timeout=60_000)
     page.get_by_role("menuitem", name="Run", exact=True).click()
     page.get_by_text("Run All Cells", exact=True).click()
     page.wait_for_function(
         f"document.querySelectorAll('img.vrmath-scene').length >= {n_scenes} && "
         "[...document.querySelectorAll('img.vrmath-scene')].every(i => i.naturalWidth > 0)",
         timeout=120_000)
-    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle']", timeout=120_000)
+    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle'] >> visible=true",
+                           timeout=120_000)
     return page
 
 
 def move_slider(page, scene: int, label: str, presses: int = PRESSES) -> tuple[list, list]:
     """Press ArrowRight on a slider ``presses`` times; frames and latencies (ms)."""
     img = page.locator("img.vrmath-scene").nth(scene)
-    img.scroll_into_view_if_needed()
+    img.evaluate("e => e.scrollIntoView({block: 'center'})")
+    img.wait_for(state="visible", timeout=30_000)
     box = img.locator("xpath=ancestor::div[contains(@class, 'widget-vbox')][1]")
     slider = box.locator(".widget-slider", has_text=label).first
     handle = slider.locator(".noUi-handle").first
@@ -226,3 +247,27 @@ def test_euler_scene_slider_in_the_browser(browser, lab, capsys):
         assert ask_kernel(page, "print(scene.last_refresh_thread)").strip() == "MainThread"
     finally:
         page.close()
+        shutdown_kernels(lab)
+
+
+@pytest.mark.parametrize("notebook, label, name", [
+    ("06_vertex_blending.ipynb", "elbow bend", "skinning arm (lecture 06)"),
+    ("07_morphing.ipynb", "jawOpen", "blend-shape face (lecture 07)"),
+])
+def test_deformation_scene_slider_in_the_browser(browser, lab, capsys, notebook, label, name):
+    page = open_and_run(browser, lab, notebook, 1)
+    try:
+        frames, lat = move_slider(page, 0, label, presses=PRESSES)
+        # the first presses move little on a big mesh: push on until the picture moves
+        more, lat2 = move_slider(page, 0, label, presses=PRESSES)
+        frames.append(more[-1])
+        lat += lat2
+        for i, f in enumerate(frames):
+            check_frame(f, f"{name}, frame {i}")
+        diff = np.abs(frames[0].astype(int) - frames[-1].astype(int)).max(axis=2) > 24
+        assert diff.mean() > 0.002, f"{name}: the slider did not change the picture"
+        with capsys.disabled():
+            report(name, lat)
+    finally:
+        page.close()
+        shutdown_kernels(lab)

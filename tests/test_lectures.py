@@ -90,8 +90,14 @@ def test_links_in_lectures_resolve(name):
 
 
 def test_every_lecture_but_the_index_links_to_an_exercise():
+    # the exercise is named in every lecture, and linked once it exists (the links are
+    # checked to resolve above)
     for p in NOTEBOOKS[1:]:
-        assert "../exercises/ps" in p.read_text(), f"{p.name} links to no exercise"
+        names = set(re.findall(r"\bps\d_[a-z_]+[a-z]", p.read_text()))
+        assert names, f"{p.name} names no exercise"
+        for n in names:
+            if (REPO / "exercises" / n).is_dir():
+                assert f"../exercises/{n}/" in p.read_text(), f"{p.name} does not link to {n}"
     index = json.loads((LECTURES / "00_index.ipynb").read_text())
     text = "".join("".join(c["source"]) for c in index["cells"])
     for p in NOTEBOOKS[1:]:

@@ -56,19 +56,6 @@ def test_frame_stats_tell_blank_black_and_noise_apart():
         frame_stats(np.zeros((4, 4)))
 
 
-def test_vertex_normals_of_a_closed_surface_point_outwards():
-    import pyvista as pv
-
-    sphere = pv.Sphere(radius=2.0, theta_resolution=24, phi_resolution=24)
-    tri = sphere.faces.reshape(-1, 4)[:, 1:]
-    n = viz.vertex_normals(sphere.points, tri)
-    radial = sphere.points / np.linalg.norm(sphere.points, axis=1, keepdims=True)
-    assert np.all(np.einsum("ij,ij->i", n, radial) > 0.98)
-    assert np.allclose(np.linalg.norm(n, axis=1), 1.0)
-    with pytest.raises(ValueError, match="triangles must index points"):
-        viz.vertex_normals(sphere.points, tri + 10_000)
-
-
 # --------------------------------------------------------------------------------------
 # the Euler / quaternion scene
 # --------------------------------------------------------------------------------------
@@ -307,5 +294,87 @@ def test_mvp_scene_projects_like_the_closed_form_and_reacts_to_the_head(tmp_path
         s.widgets["roll"].value = 30.0        # the box's top edge tilts the other way
         ndc = s.ndc("blue box")
         assert np.isfinite(ndc).all()
+    finally:
+        s.close()
+
+
+# --------------------------------------------------------------------------------------
+# skinning and blend shapes
+# --------------------------------------------------------------------------------------
+def test_skinning_scene_lbs_candy_wrapper_against_the_closed_form(tmp_path):
+    s = viz.SkinningScene(window_size=(480, 220), n_around=48, n_along=80)
+    try:
+        s.set_values(bend=0.0, twist=0.0, lift=0.0)
+        a = s.screenshot()
+        assert_good_frame(a, "skinning scene")
+        r = s.arm.radius
+        assert np.isclose(s.elbow_radius("lbs"), r, rtol=1e-3)
+        # a 50/50 vertex of a joint twisted by theta: LBS at r cos(theta / 2), DQS at r
+        for twist in (90.0, 150.0):
+            s.widgets["twist"].value = twist
+            expected = r * np.cos(np.radians(twist) / 2)
+            assert np.isclose(s.elbow_radius("lbs"), expected, rtol=0.01), twist
+            assert np.isclose(s.elbow_radius("dqs"), r, rtol=0.01), twist
+        b = s.screenshot()
+        assert_good_frame(b, "skinning scene twisted")
+        Image.fromarray(b).save(tmp_path / "skinning.png")
+        assert changed_fraction(a, b) > 0.01
+        assert s.volume_ratio("lbs") < 0.97 < 0.995 < s.volume_ratio("dqs")
+        s.widgets["bend"].value = 90.0
+        assert changed_fraction(b, s.screenshot()) > 0.01
+        # normals stay unit and the points were written in place
+        n = np.asarray(s.meshes["dqs"].point_data["Normals"])
+        assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-5)
+    finally:
+        s.close()
+
+
+def _obj_vertices(path):
+    rows = [line.split()[1:4] for line in open(path) if line.startswith("v ")]
+    return np.array(rows, dtype=np.float64)
+
+
+def test_blend_shape_scene_procedural_face_extrapolates():
+    from vrmath import meshes
+
+    face = meshes.procedural_face(16, 24)
+    s = viz.BlendShapeScene(face, window_size=(240, 200), source="procedural")
+    try:
+        a = s.screenshot()
+        assert_good_frame(a, "procedural face")
+        k = face.names.index("jawOpen")
+        s.widgets["jawOpen"].value = -1.0                      # negative: the other way
+        assert np.allclose(s.meshes["face"].points, 2 * face.neutral - face.targets[k], atol=1e-6)
+        s.widgets["jawOpen"].value = 1.5                       # beyond the target
+        expect = face.neutral + 1.5 * (face.targets[k] - face.neutral)
+        assert np.allclose(s.meshes["face"].points, expect, atol=1e-6)
+        assert changed_fraction(a, s.screenshot()) > 0.005
+        assert not s.actors["arrows"].GetVisibility()
+        s.widgets["arrows"].value = True
+        assert s.actors["arrows"].GetVisibility()
+        pts = np.asarray(s.meshes["arrows"].points)
+        n = len(s.arrow_idx)
+        assert np.allclose(pts[n:] - pts[:n], 1.5 * (face.targets[k] - face.neutral)[s.arrow_idx],
+                           atol=1e-6)
+    finally:
+        s.close()
+
+
+def test_blend_shape_scene_on_the_ict_face(shared_data, tmp_path, monkeypatch):
+    monkeypatch.setenv("VRMATH_DATA", str(shared_data))
+    face, source = viz.load_face()
+    assert source == "ICT FaceKit" and face.neutral.shape == (26719, 3)
+    s = viz.BlendShapeScene(face, window_size=(320, 240), source=source)
+    try:
+        a = s.screenshot()
+        assert_good_frame(a, "ICT face")
+        s.widgets["jawOpen"].value = 1.0
+        b = s.screenshot()
+        Image.fromarray(b).save(tmp_path / "ict_face.png")
+        assert_good_frame(b, "ICT face, jaw open")
+        assert changed_fraction(a, b) > 0.003
+        # weight one of one target is that target's OBJ file, read here independently
+        obj = _obj_vertices(shared_data / "face" / "jawOpen.obj")
+        assert np.allclose(s.meshes["face"].points, obj, atol=1e-4)
     finally:
         s.close()

@@ -8,6 +8,7 @@ The scene builders below use vrmath's own functions for every rotation.
 
 Importing this package does not import pyvista or VTK; building a scene does.
 """
+from .deform import BlendShapeScene, SkinningScene, load_face, shared_data_root
 from .mvp import MVPScene, clip_to_ndc
 from .rotations import (
     EulerScene,
@@ -17,10 +18,11 @@ from .rotations import (
     gimbal_orientations,
     interpolation_paths,
 )
-from .scene import BACKENDS, Scene, frame_stats, in_kernel, vertex_normals
+from .scene import BACKENDS, Scene, frame_stats, in_kernel
 
 __all__ = [
-    "Scene", "BACKENDS", "in_kernel", "frame_stats", "vertex_normals",
+    "Scene", "BACKENDS", "in_kernel", "frame_stats",
     "EulerScene", "InterpolationScene", "MVPScene", "clip_to_ndc",
+    "SkinningScene", "BlendShapeScene", "load_face", "shared_data_root",
     "gimbal_orientations", "interpolation_paths", "angular_speed", "axis_from_angles",
 ]

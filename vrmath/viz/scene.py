@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._validate import as_float_array, check_finite
 
-__all__ = ["Scene", "in_kernel", "frame_stats", "vertex_normals", "BACKENDS"]
+__all__ = ["Scene", "in_kernel", "frame_stats", "BACKENDS"]
 
 #: Readout positions by name, as fractions of the viewport (x, y of the text's corner).
 _TEXT_POSITIONS = {"upper_left": (0.015, 0.94), "lower_left": (0.015, 0.02),
@@ -58,46 +58,6 @@ def in_kernel() -> bool:
         return False
     ip = get_ipython()
     return ip is not None and getattr(ip, "kernel", None) is not None
-
-
-def vertex_normals(points: ArrayLike, triangles: ArrayLike) -> NDArray[np.float64]:
-    """Area-weighted unit vertex normals of a triangle mesh.
-
-    Parameters
-    ----------
-    points : array_like, shape (n, 3)
-        Vertex positions.
-    triangles : array_like of int, shape (m, 3)
-        Vertex indices of each triangle, counter-clockwise seen from outside.
-
-    Returns
-    -------
-    ndarray, shape (n, 3)
-        Unit normals; a vertex that belongs to no triangle (or only to degenerate ones)
-        gets ``[0, 0, 0]``.
-
-    Examples
-    --------
-    >>> vertex_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
-    array([[0., 0., 1.],
-           [0., 0., 1.],
-           [0., 0., 1.]])
-    """
-    p = as_float_array(points, "points", last=3)
-    check_finite(p, "points")
-    tri = np.asarray(triangles)
-    if tri.ndim != 2 or tri.shape[1] != 3 or not np.issubdtype(tri.dtype, np.integer):
-        raise ValueError(f"triangles must be integers of shape (m, 3), got {tri.dtype} {tri.shape}")
-    if tri.size and (tri.min() < 0 or tri.max() >= len(p)):
-        raise ValueError(f"triangles must index points 0..{len(p) - 1}, got {tri.min()}..{tri.max()}")
-    # The cross product's length is twice the area: summing it weights by area.
-    fn = np.cross(p[tri[:, 1]] - p[tri[:, 0]], p[tri[:, 2]] - p[tri[:, 0]])
-    n = np.zeros_like(p)
-    for c in range(3):
-        for k in range(3):
-            n[:, c] += np.bincount(tri[:, k], weights=fn[:, c], minlength=len(p))
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
 
 
 def frame_stats(img: ArrayLike, background: ArrayLike | None = None) -> dict[str, float]:
@@ -219,6 +179,10 @@ class Scene:
         self.plotter = pv.Plotter(off_screen=True, shape=self.shape, window_size=self.window_size,
                                   border=False, **plotter_kw)
         self.plotter.set_background(background)
+        # Multisampling costs OSMesa about three times the render time of a live frame
+        # (45 ms against 140 ms for the 26,719-vertex face): live frames go without it,
+        # static PNGs (png, save_png, show("static")) are rendered with it.
+        self.plotter.ren_win.SetMultiSamples(0)
         self.meshes: dict[str, Any] = {}
         self.actors: dict[str, Any] = {}
         self.widgets: dict[str, Any] = {}
@@ -308,7 +272,10 @@ class Scene:
             mesh.points[:] = p
             mesh.GetPoints().Modified()
         if recompute_normals:
-            normals = vertex_normals(mesh.points, self._triangles(name))
+            from ..meshes import vertex_normals
+
+            normals = vertex_normals(np.asarray(mesh.points, dtype=np.float64),
+                                     self._triangles(name))
         if normals is not None:
             n = as_float_array(normals, "normals", last=3)
             if "Normals" not in mesh.point_data or n.shape != (mesh.n_points, 3):
@@ -370,8 +337,16 @@ class Scene:
         return np.asarray(img)[..., :3]
 
     def png(self) -> bytes:
-        """The current frame as PNG bytes."""
-        return encode_png(self.screenshot(), compress_level=6)
+        """The current frame as PNG bytes, rendered with 4x multisampling."""
+        win = self.plotter.ren_win
+        win.SetMultiSamples(4)
+        try:
+            self.plotter.render()
+            img = self.screenshot()
+        finally:
+            win.SetMultiSamples(0)
+            self.plotter.render()
+        return encode_png(img, compress_level=6)
 
     def save_png(self, path: str | os.PathLike) -> None:
         """Write the current frame to a PNG file."""

@@ -1,0 +1,215 @@
+"""Scenes for the deformation lectures: skinning (LBS beside DQS) and blend shapes.
+
+Every frame the meshes' points *and normals* are rewritten in place with the results of
+vrmath's own functions (:func:`vrmath.skinning.linear_blend_skinning`,
+:func:`vrmath.skinning.dual_quaternion_skinning`, :func:`vrmath.morphing.blend_shapes`,
+:func:`vrmath.meshes.vertex_normals`); nothing is rebuilt.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..quaternion import quat_from_axis_angle, quat_identity, quat_multiply
+from .scene import Scene, slider
+
+__all__ = ["SkinningScene", "BlendShapeScene", "shared_data_root", "load_face"]
+
+
+def shared_data_root() -> Path | None:
+    """The shared real-data folder: ``$VRMATH_DATA``, else ``../shared/data`` beside the
+    repository; ``None`` when neither exists (scenes then use generated data)."""
+    env = os.environ.get("VRMATH_DATA")
+    candidates = [Path(env)] if env else []
+    candidates.append(Path(__file__).resolve().parents[3] / "shared" / "data")
+    for c in candidates:
+        if c.is_dir():
+            return c
+    return None
+
+
+def load_face(prefer_real: bool = True) -> tuple[Any, str]:
+    """The ICT FaceKit head when the shared data has it, else the procedural face.
+
+    Returns
+    -------
+    (FaceModel, str)
+        The model and where it came from (``"ICT FaceKit"`` or ``"procedural"``).
+    """
+    from .. import meshes
+
+    root = shared_data_root() if prefer_real else None
+    if root is not None and (root / "face" / "generic_neutral_mesh.obj").is_file():
+        from ..io import read_ict_face
+
+        return read_ict_face(root / "face"), "ICT FaceKit"
+    return meshes.procedural_face(), "procedural"
+
+
+def _triangles_polydata(pv: Any, points: NDArray[np.float64], faces: NDArray[np.int64]) -> Any:
+    cells = np.c_[np.full(len(faces), 3), faces].ravel()
+    return pv.PolyData(np.array(points, dtype=np.float64), cells)
+
+
+class SkinningScene(Scene):
+    """The lecture's two-bone arm, linear blend skinning beside dual-quaternion skinning.
+
+    The skin is coloured by the forearm's weight (blue: upper arm only, red: forearm
+    only, white: 50/50 at the elbow).  Sliders bend the elbow, twist the forearm about
+    its own axis and lift the shoulder.  At a twist of 180 degrees LBS collapses the
+    elbow to a "candy wrapper"; DQS keeps its radius.  Readouts: the elbow ring's radius
+    and the mesh volume (:func:`vrmath.meshes.mesh_volume`) as a share of the rest pose.
+
+    Examples
+    --------
+    >>> s = SkinningScene(window_size=(320, 160))
+    >>> s.set_values(bend=0.0, twist=180.0, lift=0.0)
+    >>> s.elbow_radius("lbs") < 0.01 < 0.049 < s.elbow_radius("dqs")
+    True
+    >>> s.close()
+    """
+
+    METHODS = ("lbs", "dqs")
+
+    def __init__(self, window_size: tuple[int, int] = (880, 400), n_around: int = 64,
+                 n_along: int = 160) -> None:
+        from .. import meshes, skinning
+
+        super().__init__(shape=(1, 2), window_size=window_size)
+        self._skinning, self._meshes = skinning, meshes
+        self.arm = skinning.two_bone_arm(n_around=n_around, n_along=n_along)
+        arm = self.arm
+        self.rest_volume = float(meshes.mesh_volume(arm.vertices, arm.faces))
+        self.add_control("bend", slider("elbow bend about Z (deg)", 60.0, -150, 150, 1))
+        self.add_control("twist", slider("forearm twist about X (deg)", 0.0, -180, 180, 1))
+        self.add_control("lift", slider("shoulder lift about Z (deg)", 0.0, -90, 90, 1))
+        pv = self._pv
+        titles = {"lbs": "linear blend skinning (LBS)", "dqs": "dual-quaternion skinning (DQS)"}
+        for c, m in enumerate(self.METHODS):
+            self.subplot(0, c)
+            mesh = _triangles_polydata(pv, arm.vertices, arm.faces)
+            mesh.point_data["Normals"] = arm.normals.copy()
+            mesh.point_data["forearm weight"] = arm.weights[:, 1].copy()
+            self.add_mesh(m, mesh, scalars="forearm weight", cmap="coolwarm", clim=(0, 1),
+                          show_scalar_bar=False, specular=0.3)
+            self.add_readout(f"title_{m}", titles[m], font_size=9)
+            self.add_readout(f"info_{m}", "", position="lower_left", font_size=9)
+            self.plotter.camera_position = [(0.30, 0.42, 1.05), (0.30, 0.08, 0.0), (0, 1, 0)]
+        self.plotter.link_views()
+        self.apply()
+
+    def transforms(self) -> NDArray[np.float64]:
+        """Bone skinning matrices ``(2, 4, 4)`` of the current sliders."""
+        bend, twist, lift = np.radians([self.widgets[k].value for k in ("bend", "twist", "lift")])
+        z, x = [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]
+        # twist about the forearm's own axis first, then bend the elbow
+        elbow = quat_multiply(quat_from_axis_angle(z, bend), quat_from_axis_angle(x, twist))
+        shoulder = quat_from_axis_angle(z, lift) if lift else quat_identity()
+        return self.arm.bone_transforms(shoulder, elbow)
+
+    def skin(self, method: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Skinned ``(positions, normals)`` by ``"lbs"`` or ``"dqs"``."""
+        f = {"lbs": self._skinning.linear_blend_skinning,
+             "dqs": self._skinning.dual_quaternion_skinning}[method]
+        return f(self.arm.vertices, self.arm.weights, self.transforms(), normals=self.arm.normals)
+
+    def elbow_radius(self, method: str) -> float:
+        """Mean distance of the elbow ring's vertices from their centre (rest: the radius)."""
+        p = np.asarray(self.meshes[method].points)[self.arm.elbow_ring]
+        return float(np.linalg.norm(p - p.mean(axis=0), axis=1).mean())
+
+    def volume_ratio(self, method: str) -> float:
+        """Mesh volume over the rest volume."""
+        p = np.asarray(self.meshes[method].points, dtype=np.float64)
+        return float(self._meshes.mesh_volume(p, self.arm.faces)) / self.rest_volume
+
+    def apply(self) -> None:
+        for m in self.METHODS:
+            p, n = self.skin(m)
+            self.update(m, p, n)
+            self.set_readout(f"info_{m}", f"elbow radius {100 * self.elbow_radius(m) / self.arm.radius:.0f}%"
+                             f" of rest, volume {100 * self.volume_ratio(m):.1f}%")
+
+
+class BlendShapeScene(Scene):
+    """A face with one slider per blend-shape target: ``M = N + sum_i w_i D_i``.
+
+    The ICT FaceKit head (26,719 vertices) when the shared data is there, else the
+    procedural face of :func:`vrmath.meshes.procedural_face`.  Weights run from -1 to 1.5:
+    negative weights and weights above one extrapolate.  The checkbox shows the weighted
+    difference vectors ``w_i D_i`` as line segments from the neutral face.
+
+    Parameters
+    ----------
+    face : FaceModel, optional
+        Default :func:`load_face`.
+    max_arrows : int
+        At most this many difference vectors are drawn (a fixed subsample).
+
+    Examples
+    --------
+    >>> from vrmath import meshes
+    >>> s = BlendShapeScene(meshes.procedural_face(16, 24), window_size=(200, 160))
+    >>> s.set_values(jawOpen=1.0)
+    >>> bool(np.allclose(s.meshes["face"].points, s.face.targets[0]))
+    True
+    >>> s.close()
+    """
+
+    def __init__(self, face: Any = None, window_size: tuple[int, int] = (640, 480),
+                 max_arrows: int = 1500, source: str | None = None) -> None:
+        from .. import meshes, morphing
+
+        super().__init__(shape=(1, 1), window_size=window_size)
+        if face is None:
+            face, source = load_face()
+        self.face, self.source = face, source or "given"
+        self._morphing, self._vn = morphing, meshes.vertex_normals
+        self.deltas = np.ascontiguousarray(face.targets - face.neutral)
+        for k, name in enumerate(face.names):
+            self.add_control(name, slider(f"{name}", 0.0, -1.0, 1.5, 0.05))
+        import ipywidgets as w
+
+        self.add_control("arrows", w.Checkbox(value=False, description="show difference vectors"))
+        pv = self._pv
+        mesh = _triangles_polydata(pv, face.neutral, face.faces)
+        mesh.point_data["Normals"] = self._vn(face.neutral, face.faces)
+        self.add_mesh("face", mesh, color="#e8c4a8", specular=0.2)
+        # difference vectors: a fixed subsample of the vertices that any target moves
+        moved = np.flatnonzero(np.abs(self.deltas).max(axis=(0, 2)) > 0)
+        rng = np.random.default_rng(0)
+        self.arrow_idx = np.sort(rng.choice(moved, min(max_arrows, len(moved)), replace=False))
+        n = len(self.arrow_idx)
+        start = face.neutral[self.arrow_idx]
+        lines = pv.PolyData(np.r_[start, start].astype(np.float64),
+                            lines=np.c_[np.full(n, 2), np.arange(n), n + np.arange(n)].ravel())
+        self.add_mesh("arrows", lines, color="#c00000", line_width=2, normals=False)
+        self.add_readout("title", f"blend shapes, {source} face: {len(face.neutral):,} vertices, "
+                         f"{len(face.names)} targets", font_size=9)
+        self.add_readout("info", "", position="lower_left", font_size=9)
+        size = np.ptp(face.neutral, axis=0).max()
+        centre = face.neutral.mean(axis=0)
+        self.plotter.camera_position = [tuple(centre + [0.35 * size, 0.15 * size, 2.2 * size]),
+                                        tuple(centre), (0, 1, 0)]
+        self.apply()
+
+    def weights(self) -> NDArray[np.float64]:
+        """The slider weights, one per target."""
+        return np.array([self.widgets[n].value for n in self.face.names], dtype=np.float64)
+
+    def apply(self) -> None:
+        w = self.weights()
+        p = self._morphing.blend_shapes(self.face.neutral, self.deltas, w, deltas=True)
+        self.update("face", p, self._vn(p, self.face.faces))
+        show = bool(self.widgets["arrows"].value)
+        self.actors["arrows"].SetVisibility(show)
+        if show:
+            start = self.face.neutral[self.arrow_idx]
+            d = np.einsum("k,kvc->vc", w, self.deltas[:, self.arrow_idx])
+            self.update("arrows", np.r_[start, start + d])
+        active = [f"{n} {v:+.2f}" for n, v in zip(self.face.names, w) if v != 0]
+        self.set_readout("info", "weights: " + (", ".join(active) if active else "all zero (neutral)"))
