@@ -15,7 +15,8 @@ NOTEBOOKS = sorted(LECTURES.glob("[0-9][0-9]_*.ipynb"))
 NAMES = [p.name for p in NOTEBOOKS]
 SLIDE_TYPES = {"slide", "subslide", "fragment", "skip", "notes", "-"}
 EXPECTED = ["00_index", "01_coordinates_and_mvp", "02_euler_angles_and_gimbal_lock",
-            "03_quaternions", "04_slerp"]
+            "03_quaternions", "04_slerp", "05_imu_sensor_fusion", "06_vertex_blending",
+            "07_morphing"]
 
 
 def test_the_core_lectures_are_there():
@@ -52,6 +53,48 @@ def test_lecture_executes_headless(name):
             assert any("application/vnd.jupyter.widget-view+json" in o.get("data", {})
                        for o in cell.outputs), f"{name}: a scene cell shows no live widget"
     assert scenes >= 1, f"{name} has no live scene"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["05_imu_sensor_fusion.ipynb", "07_morphing.ipynb"])
+def test_lecture_falls_back_to_generated_data(name, tmp_path):
+    """Without the shared data the lectures use the simulated IMU and the procedural face."""
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(LECTURES / name, as_version=4)
+    env_backup = dict(os.environ)
+    os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkOSOpenGLRenderWindow"
+    os.environ["VRMATH_DATA"] = str(tmp_path / "no-data-here")
+    try:
+        NotebookClient(nb, timeout=120, kernel_name="python3",
+                       resources={"metadata": {"path": str(LECTURES)}}).execute()
+    finally:
+        os.environ.clear()
+        os.environ.update(env_backup)
+    text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
+                   for o in c.outputs if o.output_type == "stream")
+    expected = "simulated recording" if name.startswith("05") else "procedural face"
+    assert expected in text, text[:1000]
+    assert "BROAD 16" not in text and "ICT FaceKit" not in text
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["05_imu_sensor_fusion.ipynb", "07_morphing.ipynb"])
+def test_lecture_uses_the_real_data_when_it_is_there(name, shared_data, monkeypatch):
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(LECTURES / name, as_version=4)
+    # only the data cells: quick, and enough to see which data was read
+    keep = [c for c in nb.cells if c.cell_type == "code" and
+            ("load_imu" in c.source or "load_face" in c.source or c.metadata.get(
+                "slideshow", {}).get("slide_type") == "skip")]
+    nb.cells = keep
+    monkeypatch.setenv("VRMATH_DATA", str(shared_data))
+    NotebookClient(nb, timeout=120, kernel_name="python3",
+                   resources={"metadata": {"path": str(LECTURES)}}).execute()
+    text = "".join(o.get("text", "") for c in nb.cells for o in c.outputs
+                   if o.output_type == "stream")
+    assert ("BROAD 16" in text) if name.startswith("05") else ("ICT FaceKit face: 26,719" in text), text
 
 
 @pytest.mark.parametrize("name", NAMES)

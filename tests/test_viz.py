@@ -378,3 +378,45 @@ def test_blend_shape_scene_on_the_ict_face(shared_data, tmp_path, monkeypatch):
         assert np.allclose(s.meshes["face"].points, obj, atol=1e-4)
     finally:
         s.close()
+
+
+# --------------------------------------------------------------------------------------
+# IMU playback
+# --------------------------------------------------------------------------------------
+def test_imu_scene_plays_back_a_simulated_recording(tmp_path):
+    from vrmath import fusion
+
+    # noise- and bias-free: gyro integration reproduces the truth (simulate_imu's contract)
+    q = vrmath.euler_to_quat(np.c_[np.linspace(0, 2, 401), 0.4 * np.sin(np.linspace(0, 6, 401)),
+                                   np.zeros(401)], "YXZ")
+    rec = fusion.simulate_imu(q, 100.0)
+    s = viz.ImuScene(rec, source="test", window_size=(450, 300))
+    try:
+        assert np.nanmax(s.err["gyro only"]) < 1e-5
+        s.set_values(time=1.0)
+        assert s.index == 100
+        assert np.allclose(s.meshes["truth"].points, s.meshes["gyro only"].points, atol=1e-5)
+        a = s.screenshot()
+        assert_good_frame(a, "IMU scene")
+        s.widgets["time"].value = 3.5
+        b = s.screenshot()
+        Image.fromarray(b).save(tmp_path / "imu.png")
+        assert_good_frame(b, "IMU scene at 3.5 s")
+        assert changed_fraction(a, b) > 0.01
+        assert s.readouts["err_robust"].startswith("tilt error ")
+    finally:
+        s.close()
+
+
+def test_imu_scene_on_broad_the_robust_filter_holds(shared_data, monkeypatch):
+    monkeypatch.setenv("VRMATH_DATA", str(shared_data))
+    rec, source = viz.load_imu()
+    assert source.startswith("BROAD 16")
+    s = viz.ImuScene(rec, source=source, window_size=(450, 300))
+    try:
+        # the real recording is the oracle: the plain filter is fooled, the robust one not
+        assert s.rmse["complementary"] > 10.0 > 2.0 > s.rmse["robust"]
+        s.set_values(time=60.0)
+        assert_good_frame(s.screenshot(), "BROAD playback")
+    finally:
+        s.close()

@@ -21,15 +21,14 @@ __all__ = ["SkinningScene", "BlendShapeScene", "shared_data_root", "load_face"]
 
 
 def shared_data_root() -> Path | None:
-    """The shared real-data folder: ``$VRMATH_DATA``, else ``../shared/data`` beside the
-    repository; ``None`` when neither exists (scenes then use generated data)."""
+    """The shared real-data folder, or ``None`` (scenes then use generated data).
+
+    ``$VRMATH_DATA`` if it is set (and only that: pointing it at an empty or missing
+    folder turns the real data off); otherwise ``../shared/data`` beside the repository.
+    """
     env = os.environ.get("VRMATH_DATA")
-    candidates = [Path(env)] if env else []
-    candidates.append(Path(__file__).resolve().parents[3] / "shared" / "data")
-    for c in candidates:
-        if c.is_dir():
-            return c
-    return None
+    root = Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "data"
+    return root if root.is_dir() else None
 
 
 def load_face(prefer_real: bool = True) -> tuple[Any, str]:
