@@ -84,3 +84,35 @@ def test_scenes_are_static_images_in_the_decks(decks):
         assert n_scenes >= 1 and n_png >= n_scenes, f"{nb.stem}: {n_png} images, {n_scenes} scenes"
         assert "application/vnd.jupyter.widget-view+json" not in html
         assert "MathJax.js" in html and "reveal.js" in html
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+def test_a_deck_opens_over_file_urls_with_no_network(decks, tmp_path):
+    """Headless Chromium opens a deck from disk: reveal.js starts, MathJax typesets,
+    and not one request leaves the machine."""
+    from playwright.sync_api import sync_playwright
+
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", "--no-first-run"]
+    deck = decks["02_euler_angles_and_gimbal_lock"]
+    requests, failed = [], []
+    with sync_playwright() as p:
+        ctx = p.chromium.launch_persistent_context(str(tmp_path / "profile"),
+                                                   executable_path="/usr/bin/chromium",
+                                                   args=flags, headless=True)
+        try:
+            page = ctx.new_page()
+            page.on("request", lambda r: requests.append(r.url))
+            page.on("requestfailed", lambda r: failed.append(r.url))
+            page.goto(deck.as_uri())
+            page.wait_for_selector(".reveal.ready", timeout=30_000)
+            page.wait_for_function("document.querySelectorAll('.MathJax_CHTML').length > 5",
+                                   timeout=30_000)
+            n_slides = page.evaluate("document.querySelectorAll('.reveal .slides section').length")
+        finally:
+            ctx.close()
+    assert n_slides > 5
+    assert not failed, f"requests failed: {failed}"
+    remote = [u for u in requests if not u.startswith(("file:", "data:", "blob:"))]
+    assert not remote, f"the deck asked the network for {remote}"
