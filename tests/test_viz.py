@@ -420,3 +420,21 @@ def test_imu_scene_on_broad_the_robust_filter_holds(shared_data, monkeypatch):
         assert_good_frame(s.screenshot(), "BROAD playback")
     finally:
         s.close()
+
+
+def test_gltf_skin_scene_plays_the_animation(shared_data):
+    s = viz.GltfSkinScene(shared_data / "gltf" / "RiggedSimple.gltf", window_size=(400, 220))
+    try:
+        s.set_values(time=0.0)
+        a = s.screenshot()
+        assert_good_frame(a, "glTF skin")
+        s.widgets["time"].value = 1.0
+        b = s.screenshot()
+        assert_good_frame(b, "glTF skin at 1 s")
+        assert changed_fraction(a, b) > 0.01
+        # the scene shows exactly what the glTF reader poses, for both methods
+        for m in ("lbs", "dqs"):
+            assert np.allclose(s.meshes[m].points, s.gltf.pose_mesh(s.node, 1.0, method=m),
+                               atol=1e-6)
+    finally:
+        s.close()

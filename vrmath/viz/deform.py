@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from ..quaternion import quat_from_axis_angle, quat_identity, quat_multiply
 from .scene import Scene, slider
 
-__all__ = ["SkinningScene", "BlendShapeScene", "shared_data_root", "load_face"]
+__all__ = ["SkinningScene", "GltfSkinScene", "BlendShapeScene", "shared_data_root", "load_face"]
 
 
 def shared_data_root() -> Path | None:
@@ -212,3 +212,59 @@ class BlendShapeScene(Scene):
             self.update("arrows", np.r_[start, start + d])
         active = [f"{n} {v:+.2f}" for n, v in zip(self.face.names, w) if v != 0]
         self.set_readout("info", "weights: " + (", ".join(active) if active else "all zero (neutral)"))
+
+
+class GltfSkinScene(Scene):
+    """A skinned glTF 2.0 model played through its animation, LBS beside DQS.
+
+    The file is read with :func:`vrmath.io.read_gltf`; every frame is
+    :meth:`vrmath.io.GltfScene.pose_mesh` at the slider's time with ``method="lbs"`` and
+    ``"dqs"``, normals from :func:`vrmath.meshes.vertex_normals`.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``.gltf``/``.glb`` file with a skinned mesh and an animation (e.g. the Khronos
+        ``RiggedSimple`` sample).
+    """
+
+    METHODS = ("lbs", "dqs")
+
+    def __init__(self, path: Any, window_size: tuple[int, int] = (720, 400)) -> None:
+        from .. import meshes
+        from ..io import read_gltf
+
+        super().__init__(shape=(1, 2), window_size=window_size)
+        self.gltf = read_gltf(path)
+        skinned = [n for n in self.gltf.mesh_nodes() if self.gltf.nodes[n].skin is not None]
+        if not skinned:
+            raise ValueError(f"path: {Path(path).name} has no skinned mesh")
+        self.node = skinned[0]
+        prim = self.gltf.meshes[self.gltf.nodes[self.node].mesh].primitives[0]
+        self.faces = prim.faces
+        self._vn = meshes.vertex_normals
+        duration = self.gltf.animations[0].duration if self.gltf.animations else 0.0
+        self.add_control("time", slider("animation time (s)", round(0.45 * duration, 2), 0.0,
+                                        round(duration, 2), 0.01))
+        pv = self._pv
+        names = {"lbs": "LBS", "dqs": "DQS"}
+        for c, m in enumerate(self.METHODS):
+            self.subplot(0, c)
+            p = self.gltf.pose_mesh(self.node, 0.0, method=m)
+            mesh = _triangles_polydata(pv, p, self.faces)
+            mesh.point_data["Normals"] = self._vn(p, self.faces)
+            self.add_mesh(m, mesh, color="#88aadd", specular=0.3, show_edges=True,
+                          edge_color="#445577")
+            self.add_readout(f"title_{m}", f"{Path(path).stem}: {names[m]}", font_size=9)
+            size = float(np.ptp(p, axis=0).max())
+            centre = p.mean(axis=0)
+            self.plotter.camera_position = [tuple(centre + [1.6 * size, 0.4 * size, 1.6 * size]),
+                                            tuple(centre), (0, 1, 0)]
+        self.plotter.link_views()
+        self.apply()
+
+    def apply(self) -> None:
+        t = float(self.widgets["time"].value)
+        for m in self.METHODS:
+            p = self.gltf.pose_mesh(self.node, t, method=m)
+            self.update(m, p, self._vn(p, self.faces))
