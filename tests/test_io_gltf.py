@@ -198,6 +198,10 @@ def test_gltf_errors(gltf_dir, tmp_path):
     d = json.loads(json.dumps(base)); d["accessors"][4]["count"] = 1
     with pytest.raises(ValueError, match="2 joints but 1 inverse bind matrices"):
         read_gltf(write(d, "ibm.gltf"))
+    skin = read_gltf(gltf_dir / "SimpleSkin.gltf")
+    skin.meshes[0].primitives[0].weights[3] *= 0.5
+    with pytest.raises(ValueError, match="SimpleSkin.gltf: JOINTS_0/WEIGHTS_0 of mesh 0: .*vertex 3 sums to 0.5"):
+        skin.pose_mesh(0, 1.0)
     morph = read_gltf(gltf_dir / "SimpleMorph.gltf")
     with pytest.raises(ValueError, match="has no skin"):
         morph.joint_matrices(0, 0.0)

@@ -6,7 +6,7 @@ import pytest
 import vtk
 from vtk.util.numpy_support import vtk_to_numpy
 
-from vrmath.io import read_ict_face, read_obj
+from vrmath.io import load_face, read_ict_face, read_obj
 from vrmath.meshes import procedural_face, vertex_normals
 
 
@@ -91,3 +91,8 @@ def test_procedural_face_is_closed_and_outward():
     assert np.all(np.einsum("vi,vi->v", n, face.neutral) > 0)
     supports = [np.flatnonzero(np.linalg.norm(d, axis=1) > 0) for d in face.deltas]
     assert all(0 < len(s) < 0.4 * len(face.neutral) for s in supports)   # local targets
+
+
+def test_load_face_prefers_the_ict_data(shared_data):
+    face, source = load_face(shared_data / "face")
+    assert source == "ict" and face.neutral.shape == (26719, 3) and len(face.names) == 10

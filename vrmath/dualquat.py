@@ -78,6 +78,15 @@ def _pure(t: FloatArray) -> FloatArray:
 def dq_identity(shape: int | tuple[int, ...] = ()) -> FloatArray:
     """Identity motions ``[1, 0, 0, 0, 0, 0, 0, 0]`` of the given leading shape.
 
+    Parameters
+    ----------
+    shape : int or tuple of int
+        Leading shape.
+
+    Returns
+    -------
+    ndarray, shape (*shape, 8)
+
     Examples
     --------
     >>> dq_identity()

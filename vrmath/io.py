@@ -33,12 +33,13 @@ from numpy.typing import NDArray
 from .meshes import FaceModel
 from .morphing import blend_shapes
 from .quaternion import quat_normalize, quat_to_matrix, slerp
-from .skinning import dual_quaternion_skinning, linear_blend_skinning
+from .skinning import dual_quaternion_skinning, linear_blend_skinning, validate_weights
 
 __all__ = [
     "ObjMesh",
     "read_obj",
     "read_ict_face",
+    "load_face",
     "ICT_TARGETS",
     "GltfPrimitive",
     "GltfMesh",
@@ -185,6 +186,15 @@ def read_ict_face(folder: str | os.PathLike,
         If the folder or a file is missing.
     ValueError
         If a target's topology differs from the neutral's.
+
+    Examples
+    --------
+    >>> import os, pathlib, vrmath
+    >>> root = pathlib.Path(os.environ.get("VRMATH_DATA") or
+    ...                     pathlib.Path(vrmath.__file__).parents[2] / "shared" / "data")
+    >>> face = read_ict_face(root / "face", ["jawOpen"])
+    >>> face.neutral.shape, face.targets.shape
+    ((26719, 3), (1, 26719, 3))
     """
     d = Path(folder)
     if not d.is_dir():
@@ -201,6 +211,41 @@ def read_ict_face(folder: str | os.PathLike,
             )
         targets.append(t.vertices)
     return FaceModel(neutral.vertices, neutral.faces, list(names), np.stack(targets))
+
+
+def load_face(folder: str | os.PathLike | None = None) -> tuple[FaceModel, str]:
+    """The ICT FaceKit head if its files are there, else the procedural face.
+
+    Lectures call this so that they run with or without the shared data.
+
+    Parameters
+    ----------
+    folder : path-like, optional
+        Folder of the ICT OBJ files; default ``$VRMATH_DATA/face`` or
+        ``../shared/data/face`` beside the repository.
+
+    Returns
+    -------
+    face : FaceModel
+    source : str
+        ``"ict"`` or ``"procedural"``, to label the scene.
+
+    Examples
+    --------
+    >>> face, source = load_face("/no/such/folder")
+    >>> source, face.names[:2]
+    ('procedural', ['jawOpen', 'mouthSmile_L'])
+    """
+    from .meshes import procedural_face
+
+    if folder is None:
+        root = os.environ.get("VRMATH_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
+        folder = Path(root) / "face"
+    d = Path(folder)
+    if (d / "generic_neutral_mesh.obj").is_file() and all((d / f"{n}.obj").is_file()
+                                                          for n in ICT_TARGETS):
+        return read_ict_face(d), "ict"
+    return procedural_face(), "procedural"
 
 
 # --------------------------------------------------------------------------------------
@@ -495,9 +540,12 @@ class GltfScene:
             )
         T = self.joint_matrices(node, time, animation)
         skin = dual_quaternion_skinning if method == "dqs" else linear_blend_skinning
-        # float32 weights in files sum to 1 only within about 1e-7 per vertex
+        # float32 weights in files sum to 1 only within rounding: accept 1e-3 (a file
+        # whose weights are really off is still an error) and renormalise
+        validate_weights((prim.joints, prim.weights), len(T), tol=1e-3,
+                         name=f"{self.path.name}: JOINTS_0/WEIGHTS_0 of mesh {m}")
         wsum = prim.weights.sum(axis=1, keepdims=True)
-        return skin(p, (prim.joints, prim.weights / np.where(wsum > 0, wsum, 1.0)), T)
+        return skin(p, (prim.joints, prim.weights / wsum), T)
 
 
 class _Buffers:

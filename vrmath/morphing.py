@@ -58,6 +58,18 @@ def _same_topology(a: FloatArray, b: FloatArray, na: str, nb: str) -> None:
 def morph_parameter(t: ArrayLike, t0: float, t1: float) -> FloatArray:
     """``s = (t - t0) / (t1 - t0)``: 0 at the first key pose, 1 at the second.
 
+    Parameters
+    ----------
+    t : array_like
+        Times.
+    t0, t1 : float
+        Times of the two key poses (different).
+
+    Returns
+    -------
+    ndarray
+        Morph parameters for :func:`morph`; outside ``[0, 1]`` they extrapolate.
+
     Examples
     --------
     >>> float(morph_parameter(1.5, 1.0, 3.0))
@@ -224,6 +236,19 @@ def blend_shape_deltas(neutral: ArrayLike, targets: ArrayLike, *, sparse: bool =
 
 def target_support(neutral: ArrayLike, targets: ArrayLike, tol: float = 0.0) -> list[NDArray[np.int64]]:
     """For each target, the indices of the vertices it moves (``|P_i - N| > tol``).
+
+    Parameters
+    ----------
+    neutral : array_like, shape (V, 3)
+    targets : array_like, shape (K, V, 3)
+        Absolute target poses.
+    tol : float, default 0
+        Smallest displacement that counts as moving (in the mesh's units).
+
+    Returns
+    -------
+    list of K ndarrays of int
+        Sorted vertex indices, one array per target.
 
     Examples
     --------

@@ -108,7 +108,7 @@ def _as_weights(weights: Any, n_vertices: int | None, n_bones: int | None,
         w = as_float_array(w_raw, f"{name} (the weights of the (indices, weights) pair)")
         if idx.ndim != 2 or w.shape != idx.shape:
             raise ValueError(
-                f"{name}: sparse weights must be a pair (indices, weights) of arrays of the "
+                f"{name}: sparse weights must be a tuple (indices, weights) of arrays of the "
                 f"same shape (V, K), got indices {idx.shape} and weights {w.shape}"
             )
         dense = False
@@ -116,7 +116,7 @@ def _as_weights(weights: Any, n_vertices: int | None, n_bones: int | None,
         w = as_float_array(weights, name)
         if w.ndim != 2:
             raise ValueError(
-                f"{name} must be dense weights of shape (V, B) or a pair (indices, weights) "
+                f"{name} must be dense weights of shape (V, B) or a tuple (indices, weights) "
                 f"of shape (V, K), got an array of shape {w.shape}"
             )
         idx = np.broadcast_to(np.arange(w.shape[1], dtype=np.int64), w.shape)
@@ -140,7 +140,7 @@ def validate_weights(weights: Any, n_bones: int | None = None, *, renormalize: b
 
     Parameters
     ----------
-    weights : array_like (V, B), or pair ``(indices (V, K), weights (V, K))``
+    weights : array_like (V, B), or tuple ``(indices (V, K), weights (V, K))``
         Dense or sparse weights (see the module docstring).
     n_bones : int, optional
         Number of bones; dense weights must have this many columns and sparse indices
@@ -597,7 +597,7 @@ def linear_blend_skinning(vertices: ArrayLike, weights: Any, bone_transforms: Ar
     ----------
     vertices : array_like, shape (V, 3)
         Rest-pose (bind-pose) positions in model coordinates.
-    weights : array_like (V, B), or pair ``(indices (V, K), weights (V, K))``
+    weights : array_like (V, B), or tuple ``(indices (V, K), weights (V, K))``
         Non-negative weights summing to 1 per vertex (see :func:`validate_weights`).
     bone_transforms : array_like, shape (B, 4, 4)
         ``T_i = B_i(t) M_i^-1``, current bone matrix times inverse bind matrix (any affine
@@ -654,7 +654,7 @@ def dual_quaternion_skinning(vertices: ArrayLike, weights: Any, bone_transforms:
     Parameters
     ----------
     vertices : array_like, shape (V, 3)
-    weights : array_like (V, B), or pair ``(indices (V, K), weights (V, K))``
+    weights : array_like (V, B), or tuple ``(indices (V, K), weights (V, K))``
     bone_transforms : array_like, shape (B, 4, 4) or (B, 8)
         Rigid ``T_i = B_i(t) M_i^-1`` (rotation + translation), or directly their unit
         dual quaternions ``[real wxyz, dual wxyz]`` (either sign: the result is the same).
