@@ -211,3 +211,18 @@ def test_gltf_errors(gltf_dir, tmp_path):
         morph.pose_mesh(0, 1.0, animation=2)
     with pytest.raises(ValueError, match="time must be finite"):
         morph.pose_mesh(0, float("nan"))
+
+
+def test_glb_reads_like_gltf(gltf_dir, tmp_path):
+    """The same model as binary glTF (its one buffer as the GLB blob), written by pygltflib."""
+    import pygltflib
+    g = pygltflib.GLTF2().load(str(gltf_dir / "RiggedSimple.gltf"))
+    with pytest.warns(UserWarning, match="orphaned"):   # pygltflib notes the .bin is unused
+        g.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
+    out = tmp_path / "RiggedSimple.glb"
+    g.save_binary(str(out))
+    assert pygltflib.GLTF2().load(str(out)).buffers[0].uri is None     # really the blob
+    a, b = read_gltf(gltf_dir / "RiggedSimple.gltf"), read_gltf(out)
+    node = a.mesh_nodes()[0]
+    for t in (0.0, 0.9, 1.7):
+        np.testing.assert_array_equal(b.pose_mesh(node, t), a.pose_mesh(node, t))

@@ -278,10 +278,19 @@ def dq_transform_points(dq: ArrayLike, points: ArrayLike) -> FloatArray:
     >>> dq_transform_points(m, [1, 0, 0]).round(12)
     array([0., 1., 1.])
     """
-    q, t = dq_to_rt(dq)
+    a = _dq(dq, "dq", unit=True)
     p = as_float_array(points, "points", last=3)
     check_finite(p, "points")
-    return quat_rotate(q, p) + t
+    return _move(a[..., :4], a[..., 4:], p)
+
+
+def _move(real: FloatArray, dual: FloatArray, p: FloatArray) -> FloatArray:
+    """``real p real* + t`` with ``(0, t) = 2 dual real*``, for parts already known to form
+    unit dual quaternions (dual-quaternion skinning makes them so itself)."""
+    t = 2.0 * quat_multiply(dual, quat_conjugate(real))[..., 1:]
+    out = quat_rotate(real, p)
+    out += t
+    return out
 
 
 def dq_from_matrix(M: ArrayLike, *, name: str = "M") -> FloatArray:

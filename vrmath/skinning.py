@@ -40,7 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import kernel
 from ._validate import as_float_array, check_finite, check_unit
-from .dualquat import _dq, dq_from_rt, dq_transform_points
+from .dualquat import _dq, _move, dq_from_rt
 from .quaternion import quat_from_matrix, quat_identity, quat_rotate, quat_to_matrix
 
 __all__ = [
@@ -505,7 +505,7 @@ _DENSE_BY_BONE = 4
 
 
 @kernel
-def _dq_blend_kernel(idx, W, Q, tol, out):  # pragma: no cover
+def _dq_blend_kernel(idx, W, Q, tol, out_real, out_dual):  # pragma: no cover
     """q = sum_k s_k w_k q_k / |.|, with s_k = sign(q_k . q_dominant), then made unit."""
     n_bones = Q.shape[0]
     c = np.zeros(8)
@@ -556,8 +556,8 @@ def _dq_blend_kernel(idx, W, Q, tol, out):  # pragma: no cover
             c[i] /= norm
         along = c[0] * c[4] + c[1] * c[5] + c[2] * c[6] + c[3] * c[7]
         for i in range(4):
-            out[v, i] = c[i]
-            out[v, 4 + i] = c[4 + i] - along * c[i]
+            out_real[v, i] = c[i]
+            out_dual[v, i] = c[4 + i] - along * c[i]
     return _OK
 
 
@@ -694,16 +694,17 @@ def dual_quaternion_skinning(vertices: ArrayLike, weights: Any, bone_transforms:
         P, idx, w, dense, T, N = _skin_args(vertices, weights, bone_transforms, normals)
         Q = rigid_bone_dual_quaternions(T, tol=rigid_tol)
     Q = np.ascontiguousarray(Q)
-    blend = np.empty((P.shape[0], 8))
-    status = _dq_blend_kernel(idx, w, Q, WEIGHT_SUM_TOL, blend)
+    real, dual = np.empty((P.shape[0], 4)), np.empty((P.shape[0], 4))
+    status = _dq_blend_kernel(idx, w, Q, WEIGHT_SUM_TOL, real, dual)
     if status == _ZERO_BLEND:  # pragma: no cover - the sign correction prevents it
         raise ValueError("the blended dual quaternion of a vertex is zero")
     if status != _OK:
         _raise_weights(status, idx, w, dense, Q.shape[0])
-    out_p = dq_transform_points(blend, P)
+    # the kernel made each (real, dual) a unit dual quaternion: move the points with it
+    out_p = _move(real, dual, P)
     if N is None:
         return out_p
-    return out_p, quat_rotate(blend[:, :4], N)
+    return out_p, quat_rotate(real, N)
 
 
 # --------------------------------------------------------------------------------------
