@@ -44,13 +44,18 @@ fi
 # callbacks then render off the main thread and show black frames.  Turn that off for
 # everyone who uses this environment.  The setting belongs to the kernels plugin of
 # apputils-extension (the notebook tracker's schema rejects unknown keys);
-# tests/test_browser.py reads it back from the running server.
+# tests/test_browser.py reads it back from the running server.  A lecture also starts
+# its (Python 3) kernel without asking: on a busy machine JupyterLab may otherwise show
+# a "Select Kernel" dialog before the first cell can run.
 settings="$VENV/share/jupyter/lab/settings"
 mkdir -p "$settings"
 cat > "$settings/overrides.json" <<'JSON'
 {
   "@jupyterlab/apputils-extension:kernels-settings": {
     "commsOverSubshells": "disabled"
+  },
+  "@jupyterlab/notebook-extension:tracker": {
+    "autoStartDefaultKernel": true
   }
 }
 JSON
