@@ -131,6 +131,9 @@ def test_subshell_setting_is_in_effect(lab):
     prop = info["schema"]["properties"]["commsOverSubshells"]
     assert prop["default"] == "disabled", f"server default is {prop['default']!r}"
     assert json.loads(info["raw"] or "{}").get("commsOverSubshells", "disabled") == "disabled"
+    tracker = get_json(f"{lab['base']}/lab/api/settings/@jupyterlab/notebook-extension:tracker"
+                       f"?token={lab['token']}")
+    assert tracker["schema"]["properties"]["autoStartDefaultKernel"]["default"] is True
 
 
 def png_to_array(png: bytes) -> np.ndarray:
@@ -155,6 +158,17 @@ def shutdown_kernels(lab) -> None:
         urllib.request.urlopen(req, timeout=10).close()
 
 
+def wait_for_kernel(lab, notebook: str, timeout: float = 180.0) -> None:
+    """Until the server has an idle kernel for the notebook's session."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for s in get_json(f"{lab['base']}/api/sessions?token={lab['token']}"):
+            if s["path"].endswith(notebook) and s["kernel"]["execution_state"] == "idle":
+                return
+        time.sleep(0.5)
+    pytest.fail(f"no idle kernel for {notebook} after {timeout:.0f} s")
+
+
 def open_and_run(ctx, lab, notebook: str, n_scenes: int):
     page = ctx.new_page()
     # a fresh workspace per lecture: JupyterLab would otherwise reopen earlier notebooks
@@ -162,15 +176,32 @@ def open_and_run(ctx, lab, notebook: str, n_scenes: int):
     page.goto(f"{lab['base']}/lab/workspaces/{ws}/tree/lectures/{notebook}"
               f"?reset&token={lab['token']}")
     page.wait_for_selector(".jp-Notebook .jp-Cell", timeout=60_000)
-    # wait for the kernel before running everything
-    page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle'] >> visible=true",
-                       timeout=60_000)
-    page.get_by_role("menuitem", name="Run", exact=True).click()
-    page.get_by_text("Run All Cells", exact=True).click()
-    page.wait_for_function(
-        f"document.querySelectorAll('img.vrmath-scene').length >= {n_scenes} && "
-        "[...document.querySelectorAll('img.vrmath-scene')].every(i => i.naturalWidth > 0)",
-        timeout=120_000)
+    wait_for_kernel(lab, notebook)
+    # On a busy machine the page may still be connecting to the kernel when the server
+    # says it is idle, and "Run All" then does nothing: run again until a cell starts.
+    started = "[...document.querySelectorAll('.jp-InputPrompt')].some(e => /\\[(\\*|\\d+)\\]/.test(e.textContent))"
+    for attempt in range(4):
+        page.get_by_role("menuitem", name="Run", exact=True).click()
+        page.get_by_text("Run All Cells", exact=True).click()
+        try:
+            page.wait_for_function(started, timeout=15_000)
+            break
+        except Exception:
+            if attempt == 3:
+                raise
+    try:
+        page.wait_for_function(
+            f"document.querySelectorAll('img.vrmath-scene').length >= {n_scenes} && "
+            "[...document.querySelectorAll('img.vrmath-scene')].every(i => i.naturalWidth > 0)",
+            timeout=180_000)
+    except Exception:
+        shot = REPO / "build" / f"browser-failure-{notebook}.png"
+        shot.parent.mkdir(exist_ok=True)
+        page.screenshot(path=str(shot), full_page=True)
+        prompts = page.evaluate("[...document.querySelectorAll('.jp-InputPrompt')]"
+                                ".map(e => e.textContent).join(' ')")
+        raise AssertionError(f"{notebook}: the scenes did not appear after Run All; "
+                             f"prompts: {prompts}; screenshot {shot}") from None
     page.wait_for_selector(".jp-Notebook-ExecutionIndicator[data-status='idle'] >> visible=true",
                            timeout=120_000)
     return page

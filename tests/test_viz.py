@@ -148,6 +148,8 @@ def test_show_picks_a_backend(euler, monkeypatch):
     box = euler.show()
     image = box.children[0]
     assert image.format == "jpeg" and "vrmath-scene" in image._dom_classes
+    rotatable = euler.show("html")             # vtk.js, for the mouse, without a kernel
+    assert "<iframe srcdoc=" in rotatable.data and "vtk" in rotatable.data.lower()
     with pytest.raises(ValueError, match="backend must be one of"):
         euler.show("trame")
 

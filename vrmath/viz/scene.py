@@ -7,15 +7,17 @@ the scene is shown (:meth:`Scene.show`):
 
 ``"widget"``
     In a live Jupyter kernel: an ``ipywidgets.Image`` fed with offscreen screenshots,
-    with the controls beside it.  Measured at about 100 ms from slider to pixels, and it
+    with the controls below it.  Measured at 50-130 ms from slider to pixels, and it
     works with OSMesa (no display, no GPU, no trame server).
 ``"static"``
     Without a kernel (nbconvert slides, GitHub, a script): one PNG of the current frame.
-``export_html(path)``
-    A self-contained vtk.js page, rotatable with the mouse, no server needed.
+``"html"`` (and ``export_html(path)``)
+    A self-contained vtk.js page of the current frame, rotatable with the mouse, no
+    kernel or server needed (about 1 MB).
 
 The backend of :meth:`Scene.show` is chosen by its argument, else by the environment
-variable ``VRMATH_VIZ_BACKEND`` (``widget``/``static``), else automatically.
+variable ``VRMATH_VIZ_BACKEND`` (``widget``/``static``/``html``), else automatically
+(``widget`` in a kernel, ``static`` elsewhere).
 """
 from __future__ import annotations
 
@@ -36,7 +38,7 @@ _TEXT_POSITIONS = {"upper_left": (0.015, 0.94), "lower_left": (0.015, 0.02),
                    "upper_right": (0.6, 0.94), "lower_right": (0.6, 0.02)}
 
 #: Backends :meth:`Scene.show` understands.
-BACKENDS = ("widget", "static")
+BACKENDS = ("widget", "static", "html")
 
 
 def _setup_offscreen() -> Any:
@@ -353,13 +355,25 @@ class Scene:
         with open(path, "wb") as f:
             f.write(self.png())
 
-    def export_html(self, path: str | os.PathLike) -> None:
-        """Write a self-contained vtk.js page of the current frame, rotatable, no server."""
+    def export_html(self, path: str | os.PathLike | None = None) -> str | None:
+        """A self-contained vtk.js page of the current frame, rotatable, no server.
+
+        Writes it to ``path``; without a path, returns the HTML text.
+        """
+        import tempfile
         import warnings
 
+        self.apply()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)
-            self.plotter.trame.export_html(os.fspath(path))
+            if path is not None:
+                self.plotter.trame.export_html(os.fspath(path))
+                return None
+            with tempfile.TemporaryDirectory() as d:
+                out = os.path.join(d, "scene.html")
+                self.plotter.trame.export_html(out)
+                with open(out, encoding="utf-8") as f:
+                    return f.read()
 
     def controls(self) -> Any:
         """The controls laid out in a box (two columns when there are many)."""
@@ -387,13 +401,14 @@ class Scene:
 
         Parameters
         ----------
-        backend : {"widget", "static"}, optional
+        backend : {"widget", "static", "html"}, optional
             Default: ``$VRMATH_VIZ_BACKEND`` if set, else ``"widget"`` in a running
-            kernel and ``"static"`` elsewhere.
+            kernel and ``"static"`` elsewhere.  ``"html"`` embeds the vtk.js export
+            (about 1 MB; rotate with the mouse, no kernel needed, sliders do nothing).
 
         Returns
         -------
-        ipywidgets.VBox or IPython.display.Image
+        ipywidgets.VBox, IPython.display.Image or IPython.display.HTML
             Display it (the last expression of a notebook cell is displayed).
         """
         backend = backend or os.environ.get("VRMATH_VIZ_BACKEND") or (
@@ -402,6 +417,16 @@ class Scene:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if backend == "widget":
             return self.widget()
+        if backend == "html":
+            import html as _html
+
+            from IPython.display import HTML
+
+            page = _html.escape(self.export_html() or "", quote=True)
+            w, h = self.window_size
+            # (a bare <iframe> makes IPython suggest IFrame, which needs a URL)
+            return HTML(f'<div class="vrmath-scene-html"><iframe srcdoc="{page}" width="{w}" '
+                        f'height="{h}" style="border: 0"></iframe></div>')
         from IPython.display import Image
 
         self.apply()
