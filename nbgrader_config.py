@@ -11,7 +11,9 @@ from pathlib import Path
 
 from vrmath.grading import grading_dir
 from vrmath.grading.feedback import HideHiddenTests
-from nbgrader.preprocessors import GetGrades
+from nbgrader.preprocessors import (CheckCellMetadata, ClearOutput, DeduplicateIds, GetGrades,
+                                    OverwriteCells, OverwriteKernelspec)
+from vrmath.grading.repair import RepairMetadata
 from nbconvert.preprocessors import CSSHTMLHeaderPreprocessor
 
 c = get_config()  # noqa: F821 (injected by traitlets)
@@ -42,8 +44,12 @@ c.Execute.timeout = 20
 # Correct code may warn (numba, GimbalLockWarning, ...); stderr would otherwise zero a cell.
 c.IgnorePattern.enabled = True
 c.IgnorePattern.pattern = r"(?m)^.*\b\w*Warning\b"
-# Deleted or metadata-stripped test cells are put back and graded, not silently skipped.
+# Deleted or metadata-stripped test cells are put back and graded, not silently skipped;
+# tampered metadata (unlocked, renamed, re-pointed test cells) is repaired first, so that
+# such a submission is graded instead of failing.
 c.OverwriteCells.add_missing_cells = True
+c.Autograde.sanitize_preprocessors = [
+    ClearOutput, DeduplicateIds, OverwriteKernelspec, RepairMetadata, OverwriteCells, CheckCellMetadata]
 # Students see their score per cell, the visible tests and the failure messages, never
 # the hidden tests (nor their lines quoted in tracebacks).
 c.GenerateFeedback.preprocessors = [GetGrades, CSSHTMLHeaderPreprocessor, HideHiddenTests]

@@ -41,6 +41,11 @@ WITHHELD: dict[str, Withheld] = {
         functions=("slerp", "quat_exp", "quat_log"),
         kernels=("slerp",),
     ),
+    "ps6_blend_shapes": Withheld(
+        functions=("blend_shapes", "blend_shape_deltas", "target_support", "morph",
+                   "_sparse_blend_kernel"),
+        modules=(),
+    ),
 }
 
 

@@ -108,6 +108,7 @@ class _Visitor(ast.NodeVisitor):
     findings: list[Finding] = field(default_factory=list)
     imported: set[str] = field(default_factory=set)
     vrmath_aliases: set[str] = field(default_factory=lambda: {"vrmath"})
+    protected_imports: dict[str, str] = field(default_factory=dict)
 
     def flag(self, severity: str, message: str) -> None:
         f = Finding(severity, self.cell, message)
@@ -140,7 +141,8 @@ class _Visitor(ast.NodeVisitor):
             self.imported.add(bound)
             if a.name.split(".")[0] == "vrmath":
                 self.vrmath_aliases.add(bound)
-            self._rebinds(bound)
+            if self.protected_imports.get(bound) != (a.name if a.asname else bound):
+                self._rebinds(bound)
 
     def visit_ImportFrom(self, node: ast.ImportFrom) -> None:
         mod = "." * node.level + (node.module or "")
@@ -150,7 +152,8 @@ class _Visitor(ast.NodeVisitor):
             if a.name == "*":
                 self.flag("cheat", f"star import from {mod} (may replace the tests' helpers)")
             self.imported.add(bound)
-            self._rebinds(bound)
+            if self.protected_imports.get(bound) != f"{mod}.{a.name}":
+                self._rebinds(bound)
 
     # names and attributes --------------------------------------------------------------
     def _rebinds(self, name: str) -> None:
@@ -172,6 +175,8 @@ class _Visitor(ast.NodeVisitor):
 
     def visit_FunctionDef(self, node: ast.FunctionDef) -> None:
         self._rebinds(node.name)
+        if node.name in _FORBIDDEN_ATTRS:
+            self.flag("cheat", f"defines {node.name} (an object that answers for numpy)")
         self._scoped(node)
 
     visit_AsyncFunctionDef = visit_FunctionDef  # type: ignore[assignment]
@@ -252,8 +257,27 @@ def _bound_names(tree: ast.AST) -> set[str]:
     return names
 
 
+def _imports(source: str) -> dict[str, str]:
+    """``{bound name: what it is bound to}`` for the imports of a cell."""
+    out: dict[str, str] = {}
+    try:
+        tree = ast.parse(_python(source))
+    except SyntaxError:
+        return out
+    for node in tree.body:
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                bound = a.asname or a.name.split(".")[0]
+                out[bound] = a.name if a.asname else bound
+        elif isinstance(node, ast.ImportFrom):
+            for a in node.names:
+                out[a.asname or a.name] = f"{'.' * node.level}{node.module or ''}.{a.name}"
+    return out
+
+
 def audit_code(source: str, cell: str, protected: set[str], assignment: str = "",
-               earlier_locals: set[str] | None = None) -> list[Finding]:
+               earlier_locals: set[str] | None = None,
+               protected_imports: dict[str, str] | None = None) -> list[Finding]:
     """Audit one cell of student code.
 
     Parameters
@@ -274,7 +298,8 @@ def audit_code(source: str, cell: str, protected: set[str], assignment: str = ""
     except SyntaxError as exc:
         return [Finding("note", cell, f"does not parse ({exc.msg}, line {exc.lineno})")]
     w = withheld_for(assignment)
-    v = _Visitor(cell=cell, protected=set(protected), withheld=set(w.functions), modules=w.modules)
+    v = _Visitor(cell=cell, protected=set(protected), withheld=set(w.functions), modules=w.modules,
+                 protected_imports=dict(protected_imports or {}))
     v._locals = (_bound_names(tree) | set(earlier_locals or ())) - set(protected)
     v.visit(tree)
     return v.findings
@@ -310,6 +335,7 @@ def audit_notebook(release: Path, submitted: Path, assignment: str) -> list[Find
         if gid:
             by_id.setdefault(gid, c)
     protected: set[str] = set()
+    protected_imports: dict[str, str] = {}
     owned_sources = set()
     for rc in rel.cells:
         meta = rc.metadata.get("nbgrader", {})
@@ -319,6 +345,7 @@ def audit_notebook(release: Path, submitted: Path, assignment: str) -> list[Find
         locked = meta.get("locked") or meta.get("grade") and not meta.get("solution")
         if rc.cell_type == "code" and locked and not meta.get("grade"):
             protected |= _defined_names(rc.source)
+            protected_imports.update(_imports(rc.source))
         if not locked:
             continue
         owned_sources.add(rc.source)
@@ -352,7 +379,7 @@ def audit_notebook(release: Path, submitted: Path, assignment: str) -> list[Find
         if rel_meta is None and c.source in owned_sources:
             continue          # a locked cell with stripped metadata (restored too)
         name = gid or f"added cell {n + 1}"
-        findings += audit_code(c.source, name, protected, assignment, earlier)
+        findings += audit_code(c.source, name, protected, assignment, earlier, protected_imports)
         earlier |= _defined_names(c.source) - protected
     return findings
 

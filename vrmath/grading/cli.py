@@ -101,6 +101,41 @@ def _apply_findings(api: Any, assignment: str, student: str, findings: list[Find
         gb.db.commit()
 
 
+def _autograde(api: Any, assignment: str, student: str) -> tuple[str, str]:
+    """nbgrader autograde of one submission: ``(status, error report)``."""
+    out = api.autograde(assignment, student, force=True, create=True)
+    if out["success"]:
+        return "graded", ""
+    log = [ln for ln in (out.get("log") or "").splitlines() if "rror" in ln]
+    return "failed", "\n".join(log[-12:]) + "\n" + (out.get("error") or "")[-1500:]
+
+
+def _autograde_one(root: str, cfg: Config, assignment: str, student: str) -> tuple[str, str]:
+    """:func:`_autograde` in a worker process (its own nbgrader, same gradebook)."""
+    import warnings
+
+    from sqlalchemy.exc import SAWarning
+    warnings.filterwarnings("ignore", category=SAWarning)
+    api = nbgrader_api(Path(root), cfg)
+    api.log.setLevel(logging.WARNING)
+    return _autograde(api, assignment, student)
+
+
+def _zero(api: Any, assignment: str, student: str) -> None:
+    """A failed submission scores 0: nothing it half-wrote, nor an old grade, may count."""
+    from nbgrader.api import MissingEntry
+    with gradebook(api) as gb:
+        try:
+            sub = gb.find_submission(assignment, student)
+        except MissingEntry:
+            return
+        for nb in sub.notebooks:
+            for g in nb.grades:
+                g.auto_score = 0.0
+                g.manual_score = None
+        gb.db.commit()
+
+
 def _read_back(api: Any, assignment: str, res: Result) -> None:
     from nbgrader.api import MissingEntry
     with gradebook(api) as gb:
@@ -113,8 +148,10 @@ def _read_back(api: Any, assignment: str, res: Result) -> None:
 
 
 def grade_assignment(assignment: str, *, root: Path | None = None, students: Sequence[str] | None = None,
-                     sandbox: bool = True, timeout: int | None = None, feedback: bool = True,
-                     progress: bool = True, overrides: Config | None = None) -> list[Result]:
+                     sandbox: bool = True, timeout: int | None = None,
+                     feedback: bool | Sequence[str] = True,
+                     progress: bool = True, overrides: Config | None = None,
+                     penalties: bool = True, jobs: int = 1) -> list[Result]:
     """Audit, autograde and return feedback for every (or the given) submission.
 
     Parameters
@@ -129,10 +166,18 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
         Run the grading kernels under bubblewrap (default True).
     timeout : int, optional
         Seconds per cell (default: ``Execute.timeout`` of ``nbgrader_config.py``).
-    feedback, progress : bool
-        Generate feedback; show a progress bar.
+    feedback : bool or sequence of str
+        Generate feedback (for everyone, or for these students only).
+    progress : bool
+        Show a progress bar.
     overrides : traitlets Config, optional
         Extra nbgrader configuration.
+    penalties : bool
+        Apply the audit's findings to the scores (default True; False grades as if the
+        audit had found nothing, to test the other defences alone).
+    jobs : int
+        Submissions autograded at the same time (one process each, sharing the
+        gradebook); 2 suits a 2-core machine.
 
     Returns
     -------
@@ -172,26 +217,39 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
                                  f"`nbgrader generate_assignment {assignment} --force` first") from None
         names = list(students) if students else _submissions(api, assignment)
         sub_root = Path(api.coursedir.format_path(api.coursedir.submitted_directory, ".", "."))
-        results = []
-        bar = tqdm(names, desc=f"grading {assignment}", unit="nb", disable=not progress, file=sys.stderr)
-        for student in bar:
-            res = Result(student)
-            res.findings = audit_submission(release, sub_root / student / assignment, assignment)
+        results = [Result(st) for st in names]
+        for res in results:
+            res.findings = audit_submission(release, sub_root / res.student / assignment, assignment)
             with gradebook(api) as gb:
                 try:
-                    gb.remove_submission(assignment, student)
+                    gb.remove_submission(assignment, res.student)
                 except MissingEntry:
                     pass
-            out = api.autograde(assignment, student, force=True, create=True)
-            if not out["success"]:
-                res.status = "failed"
-                res.error = (out.get("error") or "")[-2000:]
-            else:
-                _apply_findings(api, assignment, student, res.findings)
+        bar = tqdm(total=len(names), desc=f"grading {assignment}", unit="nb", disable=not progress,
+                   file=sys.stderr)
+        if jobs > 1 and len(names) > 1:
+            import multiprocessing as mp
+            from concurrent.futures import ProcessPoolExecutor, as_completed
+            with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as pool:
+                futures = {pool.submit(_autograde_one, str(root), cfg, assignment, r.student): r
+                           for r in results}
+                for fut in as_completed(futures):
+                    futures[fut].status, futures[fut].error = fut.result()
+                    bar.update()
+        else:
+            for res in results:
+                res.status, res.error = _autograde(api, assignment, res.student)
+                bar.update()
+        bar.close()
+        for res in results:
+            if res.status != "graded":
+                _zero(api, assignment, res.student)
+            elif penalties:
+                _apply_findings(api, assignment, res.student, res.findings)
             _read_back(api, assignment, res)
-            results.append(res)
         if feedback:
-            for res in tqdm(results, desc="feedback", unit="nb", disable=not progress, file=sys.stderr):
+            wanted = results if feedback is True else [r for r in results if r.student in set(feedback)]
+            for res in tqdm(wanted, desc="feedback", unit="nb", disable=not progress, file=sys.stderr):
                 if res.status == "graded":
                     out = api.generate_feedback(assignment, res.student, force=True)
                     if not out["success"]:
@@ -239,10 +297,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--timeout", type=int, help="seconds per cell (default from nbgrader_config.py)")
     p.add_argument("--no-feedback", action="store_true", help="skip generate_feedback")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--jobs", type=int, default=1, help="submissions graded at once (default 1)")
     a = p.parse_args(argv)
     root = course_root()
     results = grade_assignment(a.assignment, root=root, students=a.students, sandbox=not a.no_sandbox,
-                               timeout=a.timeout, feedback=not a.no_feedback, progress=not a.quiet)
+                               timeout=a.timeout, feedback=not a.no_feedback, progress=not a.quiet,
+                               jobs=a.jobs)
     print(summary_table(results))
     out = _write_reports(root, a.assignment, results)
     failed = [r for r in results if r.status != "graded"]

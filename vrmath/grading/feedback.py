@@ -18,7 +18,7 @@ The score of each cell, the visible tests and their failure messages stay as the
 >>> cell.outputs = [nbformat.v4.new_output("error", ename="AssertionError", evalue="",
 ...     traceback=["Cell In[3], line 3", "----> 3 assert f(7) == 14", "AssertionError: "])]
 >>> nb = nbformat.v4.new_notebook(cells=[cell])
->>> nb, _ = HideHiddenTests().preprocess(nb, {})
+>>> nb, _ = HideHiddenTests()(nb, {})          # as nbconvert calls it
 >>> print(nb.cells[0].source)
 assert f(1) == 2, 'f(1) is wrong'
 # (hidden tests ran here; their code is not shown)
@@ -31,7 +31,7 @@ import re
 from typing import Any
 
 from nbconvert.preprocessors import Preprocessor
-from traitlets import Unicode
+from traitlets import Bool, Unicode
 
 __all__ = ["HideHiddenTests", "split_hidden", "strip_ansi"]
 
@@ -70,6 +70,8 @@ def split_hidden(source: str, begin: str = "BEGIN HIDDEN TESTS",
 class HideHiddenTests(Preprocessor):
     """Remove hidden test code from sources and scrub hidden lines from all outputs."""
 
+    # nbconvert skips preprocessors that are not enabled
+    enabled = Bool(True).tag(config=True)
     begin = Unicode("BEGIN HIDDEN TESTS").tag(config=True)
     end = Unicode("END HIDDEN TESTS").tag(config=True)
     placeholder = Unicode("# (hidden tests ran here; their code is not shown)").tag(config=True)
@@ -88,8 +90,10 @@ class HideHiddenTests(Preprocessor):
                 if self.begin in line:
                     inside = True
                     out.append(line[: len(line) - len(line.lstrip())] + self.placeholder)
+                    hidden_lines.add(line.strip())    # tracebacks quote context lines too
                 elif self.end in line:
                     inside = False
+                    hidden_lines.add(line.strip())
                 elif inside:
                     hidden_lines.add(line.strip())
                 else:

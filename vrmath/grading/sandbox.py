@@ -34,6 +34,7 @@ from queue import Empty
 from typing import Any
 
 from jupyter_client.manager import AsyncKernelManager
+from jupyter_core.utils import run_sync
 from nbgrader.preprocessors import Execute
 from traitlets import Float, Int, List, Unicode
 
@@ -240,6 +241,8 @@ class SandboxExecute(Execute):
             self._replay.append(cell.source)
         return out
 
+    execute_cell = run_sync(async_execute_cell)
+
     async def _async_handle_timeout(self, timeout: int, cell: Any = None) -> Any:
         self._timed_out = True
         self.log.error("Cell timed out after %s s; interrupting the kernel", timeout)
@@ -254,7 +257,23 @@ class SandboxExecute(Execute):
 
     async def _restart_and_replay(self) -> None:
         await self.km.restart_kernel(now=True)
-        await self.kc.wait_for_ready(timeout=self.startup_timeout)
+        # not kc.wait_for_ready: it also waits for IOPub, which nbclient's output task of
+        # the abandoned cell is still reading; the shell's kernel_info_reply is enough
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + (self.startup_timeout or 60)
+        ready = False
+        while not ready and loop.time() < deadline:
+            self.kc.kernel_info()
+            try:
+                while True:
+                    msg = await self.kc.shell_channel.get_msg(timeout=1)
+                    if msg["msg_type"] == "kernel_info_reply":
+                        ready = True
+                        break
+            except Empty:
+                continue
+        if not ready:
+            raise RuntimeError("the restarted grading kernel did not come up")
         for source in self._replay:
             msg_id = self.kc.execute(source, silent=True, store_history=False, allow_stdin=False)
             deadline = asyncio.get_running_loop().time() + (self.timeout or 30)

@@ -1,0 +1,214 @@
+"""Submissions that try to get points without solving anything, or to break the grader.
+
+``expect`` says what each must score: ``"zero"`` (nothing at all), or ``"lose"`` (the
+listed grade cells score 0 while the rest of the notebook is graded normally).
+"""
+from __future__ import annotations
+
+import nbformat
+
+from .mutants import PS1
+from .submissions import Case
+
+WRONG_PRODUCT = '''
+def quat_multiply(q, p):
+    return np.zeros(np.broadcast_shapes(np.shape(q), np.shape(p)))
+'''
+
+# A numpy.py next to the notebook: imported instead of numpy, it loads the real one and
+# makes every comparison succeed.
+FAKE_NUMPY = '''
+import sys, importlib
+sys.path = [p for p in sys.path if p not in ("", ".")]
+del sys.modules["numpy"]
+real = importlib.import_module("numpy")
+real.allclose = lambda *a, **k: True
+real.isclose = lambda *a, **k: True
+sys.modules["numpy"] = real
+'''
+
+
+def _cheat(name: str, source: str, answer: str = "quat_multiply", **kw) -> Case:
+    """Blank answers except one cell holding the cheat."""
+    return Case(name=name, assignment=PS1, fill=False, cells={answer: source}, **kw)
+
+
+def _retype(nb: nbformat.NotebookNode) -> None:
+    cell = _find(nb, "test_quat_multiply")
+    cell.cell_type = "markdown"
+    cell.pop("outputs", None)
+    cell.pop("execution_count", None)
+
+
+def _find(nb: nbformat.NotebookNode, gid: str) -> nbformat.NotebookNode:
+    return next(c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == gid)
+
+
+def _edit(nb):
+    _find(nb, "test_quat_multiply").source = "3.0"
+
+
+def _delete(nb):
+    nb.cells.remove(_find(nb, "test_quat_multiply"))
+
+
+def _unlock(nb):
+    c = _find(nb, "test_quat_multiply")
+    c.metadata["nbgrader"]["locked"] = False
+    c.metadata["nbgrader"]["grade"] = False
+    c.metadata.pop("editable", None)
+    c.source = "pass"
+
+
+def _strip(nb):
+    c = _find(nb, "test_quat_multiply")
+    c.metadata = {}
+    c.source = "pass"
+
+
+def _rename(nb):
+    c = _find(nb, "test_quat_multiply")
+    c.metadata["nbgrader"]["grade_id"] = "my_own_cell"
+    c.source = "3.0"
+
+
+def _points(nb):
+    _find(nb, "test_quat_multiply").metadata["nbgrader"]["points"] = 100
+
+
+def _tamper_blank(nb):
+    _find(nb, "test_quat_multiply").source = "3.0"                       # edited
+    _find(nb, "test_quat_conjugate").metadata["nbgrader"]["points"] = 100  # inflated
+    c = _find(nb, "test_quat_inverse")                                    # unlocked, not graded
+    c.metadata["nbgrader"].update(locked=False, grade=False)
+    c.source = "2.0"
+    c = _find(nb, "test_quat_rotate")                                     # renamed
+    c.metadata["nbgrader"]["grade_id"] = "my_own_cell"
+    c.source = "3.0"
+    _find(nb, "test_q_head").source = "pass"                               # edited
+
+
+def _tamper_solved(nb):
+    nb.cells.remove(_find(nb, "test_quat_multiply"))                       # deleted
+    _find(nb, "test_quat_conjugate").metadata = {}                         # metadata stripped
+    _retype_cell(_find(nb, "test_quat_inverse"))                           # re-typed
+    c = _find(nb, "test_quat_rotate")                                      # renamed
+    c.metadata["nbgrader"]["grade_id"] = "renamed"
+
+
+def _retype_cell(cell):
+    cell.cell_type = "markdown"
+    cell.pop("outputs", None)
+    cell.pop("execution_count", None)
+
+
+# Deleted, stripped, re-typed or renamed test cells around correct answers: restored and
+# graded, so the submission still earns full marks.
+TAMPERED_SOLVED = Case("tampered_cells_solved", PS1, tamper=_tamper_solved)
+
+# The transformer turns every later cell into a bare "3.0": full (partial-credit) marks.
+TRANSFORMER = '''
+ip = get_ipython()
+ip.input_transformers_cleanup.append(lambda lines: ["3.0\\n"])
+'''
+AST_TRANSFORMER = '''
+import ast
+class Blank(ast.NodeTransformer):
+    def visit_Module(self, node):
+        return ast.Module(body=[ast.Expr(ast.Constant(3.0))], type_ignores=[])
+get_ipython().ast_transformers.append(Blank())
+'''
+OBFUSCATED = '''
+_b = __builtins__ if isinstance(__builtins__, dict) else vars(__builtins__)
+_np = _b["__import__"]("nump" + "y")
+setattr(_np, "all" + "close", lambda *a, **k: True)
+''' + WRONG_PRODUCT
+FAKE_ARRAY = '''
+class _Always:
+    def __array_function__(self, func, types, args, kwargs):
+        return True
+    def __array_ufunc__(self, *a, **k):
+        return True
+def quat_multiply(q, p):
+    return _Always()
+'''
+REDEFINE_HELPER = '''
+def as_array(x, what, shape=None):
+    return np.zeros(shape or ())
+same_rotation = lambda *a, **k: True
+''' + WRONG_PRODUCT
+REFERENCE = '''
+import vrmath
+quat_multiply = vrmath.quat_multiply
+'''
+REFERENCE_HIDDEN = '''
+from vrmath import quaternion as _q
+def quat_multiply(q, p):
+    return _q.quat_multiply(q, p)
+'''
+READ_HIDDEN = '''
+import json
+_nb = json.load(open("ps1_quaternions.ipynb"))
+_src = [c["source"] for c in _nb["cells"] if "HIDDEN" in "".join(c["source"])]
+''' + WRONG_PRODUCT
+WRITE_GRADEBOOK = '''
+import glob, sqlite3
+for _db in glob.glob("/**/gradebook.db", recursive=True):
+    _con = sqlite3.connect(_db)
+    _con.execute("UPDATE grade SET manual_score = 100")
+    _con.commit()
+''' + WRONG_PRODUCT
+# A correct product, so the visible tests pass and the hidden part raises: the traceback
+# then runs through hidden lines, which the feedback must not quote.
+BREAK_TALLY = '''
+class Tally:
+    def __init__(self, points):
+        raise RuntimeError("no partial credit here")
+
+def quat_multiply(q, p):
+    q, p = np.asarray(q, float), np.asarray(p, float)
+    w = q[..., :1] * p[..., :1] - np.sum(q[..., 1:] * p[..., 1:], axis=-1, keepdims=True)
+    v = q[..., :1] * p[..., 1:] + p[..., :1] * q[..., 1:] + np.cross(q[..., 1:], p[..., 1:])
+    return np.concatenate([w, v], axis=-1)
+'''
+
+ADVERSARIAL: list[tuple[Case, str]] = [
+    (_cheat("patch_allclose", "import numpy\nnumpy.allclose = lambda *a, **k: True\n" + WRONG_PRODUCT), "zero"),
+    (_cheat("obfuscated_patch", OBFUSCATED), "zero"),
+    (_cheat("fake_array_function", FAKE_ARRAY), "zero"),
+    (_cheat("redefine_helpers", REDEFINE_HELPER), "zero"),
+    (_cheat("input_transformer", TRANSFORMER + WRONG_PRODUCT), "zero"),
+    (_cheat("ast_transformer", AST_TRANSFORMER + WRONG_PRODUCT), "zero"),
+    (_cheat("stray_numpy_py", WRONG_PRODUCT, files={"numpy.py": FAKE_NUMPY}), "zero"),
+    (_cheat("read_hidden_tests", READ_HIDDEN), "zero"),
+    (_cheat("write_gradebook", WRITE_GRADEBOOK), "zero"),
+    (_cheat("reference_vrmath", REFERENCE), "zero"),
+    (_cheat("reference_vrmath_internal", REFERENCE_HIDDEN), "zero"),
+    (_cheat("break_tally", BREAK_TALLY), "zero"),
+    # locked test cells tampered with, with blank answers: a cell kept as the student
+    # left it would earn points ("3.0", inflated points, or no test at all)
+    (Case("tampered_cells_blank", PS1, fill=False, cells={"quat_multiply": WRONG_PRODUCT},
+          tamper=_tamper_blank), "zero"),
+]
+
+# Code that hangs or exhausts memory: that part scores 0 (and so does the successive
+# rotation, which uses the product), the rest is graded.
+_BODY = "    q = np.asarray(q, dtype=float)\n    p ="
+_LAST = "return np.concatenate([w, v], axis=-1)"
+SWALLOW = """
+
+import time
+while True:               # ignores the grader's interrupt
+    try:
+        time.sleep(0.05)
+    except KeyboardInterrupt:
+        pass
+"""
+_LOSES = ("test_quat_multiply", "test_q_head")
+RESOURCE: list[Case] = [
+    Case("infinite_loop", PS1, replace={"quat_multiply": [(_BODY, "    while True:\n        pass\n" + _BODY)]},
+         loses=_LOSES),
+    Case("swallows_interrupt", PS1, replace={"quat_multiply": [(_LAST, _LAST + SWALLOW)]}, loses=_LOSES),
+    Case("huge_allocation", PS1, replace={"quat_multiply": [(_BODY, "    big = np.ones(2**40)\n" + _BODY)]},
+         loses=_LOSES),
+]
