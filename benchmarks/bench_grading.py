@@ -1,0 +1,83 @@
+"""Autograding a class: notebooks per second for 50 submissions of ps1_quaternions.
+
+Measured in the same run: plain nbgrader autograde (no sandbox, one process) as the
+peer, and ``vrmath-grade``'s pipeline in the bubblewrap sandbox with 1 and 2 grading
+processes.  Submissions are the solution and the mutants of the test catalogue, so the
+notebooks run their real tests.  Prints notebooks/second and the ratio to the peer.
+
+    python benchmarks/bench_grading.py [--quick] [--n 50]
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import shutil
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "tests"))
+
+from grading_cases.mutants import MUTANTS, PS1  # noqa: E402
+from grading_cases.pipeline import generate, overrides, submit  # noqa: E402
+from grading_cases.submissions import Case  # noqa: E402
+
+from vrmath.grading.cli import grade_assignment  # noqa: E402
+from vrmath.grading.pipeline import nbgrader_api  # noqa: E402
+
+
+def _class(grading: Path, n: int) -> list[str]:
+    pool = [Case("solution", PS1)] + [m for m in MUTANTS if m.assignment == PS1]
+    students = []
+    for k in range(n):
+        name = f"student{k:03d}"
+        submit(grading, name, pool[k % len(pool)])
+        students.append(name)
+    return students
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="3 submissions: a smoke run")
+    ap.add_argument("--n", type=int, default=50)
+    a = ap.parse_args()
+    n = 3 if a.quick else a.n
+    warnings.filterwarnings("ignore")
+    with tempfile.TemporaryDirectory(prefix="bench-grading-") as tmp:
+        grading = Path(tmp) / "grading"
+        grading.mkdir()
+        generate(grading, PS1)
+        students = _class(grading, n)
+        cfg = overrides(grading)
+        rows = []
+
+        api = nbgrader_api(REPO, cfg)
+        api.log.setLevel(logging.ERROR)
+        t = time.perf_counter()
+        out = api.autograde(PS1, "*", force=True, create=True)   # one nbgrader batch
+        plain = time.perf_counter() - t
+        assert out["success"], out.get("error")
+        rows.append(("nbgrader autograde, one batch (peer)", plain))
+
+        for jobs in (1, 2):
+            shutil.rmtree(grading / "autograded", ignore_errors=True)
+            t = time.perf_counter()
+            res = grade_assignment(PS1, root=REPO, students=students, overrides=cfg, progress=False,
+                                   feedback=False, jobs=jobs)
+            rows.append((f"vrmath-grade, sandbox, {jobs} process(es)", time.perf_counter() - t))
+            bad = [r.student for r in res if r.status != "graded"]
+            assert not bad, bad
+            sol = [r for r in res if r.student == "student000"][0]
+            assert sol.score == sol.max_score, sol.cells
+    print(f"{n} submissions of {PS1}")
+    print(f"{'pipeline':44s} {'seconds':>8s} {'nb/s':>6s} {'vs peer':>8s}")
+    for name, sec in rows:
+        print(f"{name:44s} {sec:8.1f} {n / sec:6.2f} {plain / sec:8.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
