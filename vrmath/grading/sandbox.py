@@ -157,6 +157,9 @@ class SandboxKernelManager(AsyncKernelManager):
         pkg = Path(vrmath.__file__).resolve().parent
         args = [BWRAP, "--unshare-all", "--die-with-parent", "--new-session",
                 "--cap-drop", "ALL", "--hostname", "grading"]
+        # mounts apply in order: the empty /tmp must come before every bind below, or it
+        # hides a venv, repository or data folder that happens to live under /tmp
+        args += ["--proc", "/proc", "--dev", "/dev", "--tmpfs", "/tmp"]
         for d in ("/usr", "/bin", "/lib", "/lib64", "/sbin"):
             if os.path.exists(d):
                 args += ["--ro-bind", d, d]
@@ -171,8 +174,7 @@ class SandboxKernelManager(AsyncKernelManager):
             args += ["--ro-bind", self.data_dir, self.data_dir]
         if self.numba_warm and os.path.isdir(self.numba_warm):
             args += ["--ro-bind", self.numba_warm, "/opt/numba-warm"]
-        args += ["--proc", "/proc", "--dev", "/dev", "--tmpfs", "/tmp",
-                 "--bind", str(self._sandbox_dir), str(self._sandbox_dir),
+        args += ["--bind", str(self._sandbox_dir), str(self._sandbox_dir),
                  "--tmpfs", cwd]
         for name in self.allowed_files:
             path = os.path.join(cwd, name)
