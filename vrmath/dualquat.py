@@ -32,6 +32,7 @@ from .quaternion import (
     check_rotation_matrix,
     quat_conjugate,
     quat_from_matrix,
+    quat_identity,
     quat_multiply,
     quat_rotate,
     quat_to_matrix,
@@ -92,11 +93,8 @@ def dq_identity(shape: int | tuple[int, ...] = ()) -> FloatArray:
     >>> dq_identity()
     array([1., 0., 0., 0., 0., 0., 0., 0.])
     """
-    if isinstance(shape, (int, np.integer)):
-        shape = (int(shape),)
-    out = np.zeros(tuple(shape) + (8,))
-    out[..., 0] = 1.0
-    return out
+    q = quat_identity(shape)  # validates shape
+    return np.concatenate([q, np.zeros_like(q)], axis=-1)
 
 
 def dq_from_rt(q: ArrayLike, t: ArrayLike) -> FloatArray:
