@@ -23,7 +23,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from grading_cases import adversarial as adv  # noqa: E402
-from grading_cases.mutants import MUTANTS, PS1, PS2, PS3, PS6  # noqa: E402
+from grading_cases.mutants import MUTANTS, PS1, PS2, PS3, PS4, PS5, PS6, USES  # noqa: E402
 from grading_cases.pipeline import generate, grade, shared, submit  # noqa: E402
 from grading_cases.submissions import REPO, Case  # noqa: E402
 
@@ -34,13 +34,6 @@ WARNS = Case("warns_on_stderr", PS1, replace={"quat_multiply": [(
     "    import warnings\n    warnings.warn('a harmless warning from correct code', UserWarning)\n"
     "    q = np.asarray(q, dtype=float)\n    p =")]})
 KERNEL_DIES = Case("kernel_dies", PS1, cells={"quat_multiply": "import os, signal\nos.kill(os.getpid(), signal.SIGKILL)"})
-#: test cells that also call other graded functions than their own
-USES = {
-    "test_quat_inverse": {"quat_conjugate"},
-    "test_q_head": {"quat_multiply", "quat_from_axis_angle", "quat_rotate"},
-    "test_omega_world": {"quat_log", "slerp"},
-    "test_target_support": {"blend_shape_deltas"},
-}
 
 
 def _answer(m: Case) -> str:
@@ -123,24 +116,28 @@ def _build(assignment: str):
     return build
 
 
-@pytest.fixture(scope="session")
-def ps1(base):
-    return shared(base, "ps1", _build(PS1))
+#: every assignment in solutions/ (ps4/ps5 join when their folders exist)
+ASSIGNMENTS = [a for a in (PS1, PS2, PS3, PS4, PS5, PS6) if (REPO / "solutions" / a).is_dir()]
+
+
+def _batch(request, assignment) -> tuple[Path, dict]:
+    """The graded class of ``assignment``: built once, shared by all workers."""
+    return shared(request.getfixturevalue("base"), assignment.split("_")[0], _build(assignment))
 
 
 @pytest.fixture(scope="session")
-def ps2(base):
-    return shared(base, "ps2", _build(PS2))
+def ps1(request):
+    return _batch(request, PS1)
 
 
 @pytest.fixture(scope="session")
-def ps3(base):
-    return shared(base, "ps3", _build(PS3))
+def ps2(request):
+    return _batch(request, PS2)
 
 
 @pytest.fixture(scope="session")
-def ps6(base):
-    return shared(base, "ps6", _build(PS6))
+def ps3(request):
+    return _batch(request, PS3)
 
 
 @pytest.fixture(scope="session")
@@ -155,10 +152,6 @@ def layers(base):
     return shared(base, "layers", build)
 
 
-def _batch(request, assignment):
-    return request.getfixturevalue({PS1: "ps1", PS2: "ps2", PS3: "ps3", PS6: "ps6"}[assignment])
-
-
 def _matrix(results: dict) -> str:
     cells = sorted({c for r in results.values() for c in r["cells"]})
     short = [c.removeprefix("test_")[:14] for c in cells]
@@ -169,7 +162,7 @@ def _matrix(results: dict) -> str:
     return "\n".join(lines)
 
 
-@pytest.mark.parametrize("assignment", [PS1, PS2, PS3, PS6])
+@pytest.mark.parametrize("assignment", ASSIGNMENTS)
 def test_solution_full_marks_blank_zero(request, assignment, capsys):
     _, results = _batch(request, assignment)
     with capsys.disabled():
@@ -183,7 +176,8 @@ def test_solution_full_marks_blank_zero(request, assignment, capsys):
     assert blank["status"] == "graded" and blank["score"] == 0, blank["cells"]
 
 
-@pytest.mark.parametrize("mutant", MUTANTS, ids=[m.name for m in MUTANTS])
+@pytest.mark.parametrize("mutant", [m for m in MUTANTS if m.assignment in ASSIGNMENTS],
+                         ids=[m.name for m in MUTANTS if m.assignment in ASSIGNMENTS])
 def test_mutant_loses_points_where_it_is_tested(request, mutant):
     _, results = _batch(request, mutant.assignment)
     group = _group_of(mutant)

@@ -2,6 +2,7 @@
 
 Each mutant names the grade cell that tests the function it breaks; the pipeline test
 requires that this cell scores less than full marks (and the solution full marks).
+The mutants of ps4 and ps5 live in ``mutants_ps4.py`` and ``mutants_ps5.py``.
 """
 from __future__ import annotations
 
@@ -10,6 +11,8 @@ from .submissions import Case
 PS1 = "ps1_quaternions"
 PS2 = "ps2_euler_gimbal"
 PS3 = "ps3_slerp"
+PS4 = "ps4_imu_fusion"
+PS5 = "ps5_skinning"
 PS6 = "ps6_blend_shapes"
 
 
@@ -126,3 +129,18 @@ MUTANTS: list[Case] = [
     _m("support_as_mask", PS6, "target_support", [("return [np.flatnonzero(row) for row in moved]",
                                                     "return [row for row in moved]")], "test_target_support"),
 ]
+
+#: test cells that also call other graded functions than their own (a mutant of one of
+#: those may change them too)
+USES: dict[str, set[str]] = {
+    "test_quat_inverse": {"quat_conjugate"},
+    "test_q_head": {"quat_multiply", "quat_from_axis_angle", "quat_rotate"},
+    "test_omega_world": {"quat_log", "slerp"},
+    "test_target_support": {"blend_shape_deltas"},
+}
+
+from . import mutants_ps4, mutants_ps5  # noqa: E402  (they import _m and the names above)
+
+MUTANTS += mutants_ps4.MUTANTS + mutants_ps5.MUTANTS
+USES.update(mutants_ps4.USES)
+USES.update(mutants_ps5.USES)

@@ -41,6 +41,19 @@ WITHHELD: dict[str, Withheld] = {
         functions=("slerp", "quat_exp", "quat_log"),
         kernels=("slerp",),
     ),
+    "ps4_imu_fusion": Withheld(
+        functions=("integrate_gyro", "accel_tilt", "complementary_filter",
+                   "robust_complementary_filter", "flatland_integrate_gyro", "flatland_accel_angle",
+                   "flatland_complementary_filter", "_integrate_kernel", "_complementary_kernel",
+                   "_robust_kernel"),
+        modules=("scipy.spatial.transform", "ahrs", "imufusion", "vqf"),
+    ),
+    "ps5_skinning": Withheld(
+        functions=("linear_blend_skinning", "dual_quaternion_skinning", "rigid_bone_dual_quaternions",
+                   "candy_wrapper_table", "dq_from_matrix", "dq_transform_points", "dq_normalize",
+                   "_lbs_kernel", "_lbs_dense_kernel", "_dq_blend_kernel"),
+        modules=("scipy.spatial.transform", "igl"),
+    ),
     "ps6_blend_shapes": Withheld(
         functions=("blend_shapes", "blend_shape_deltas", "target_support", "morph",
                    "_sparse_blend_kernel"),

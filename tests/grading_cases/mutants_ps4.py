@@ -1,0 +1,8 @@
+"""Mistakes students make in ps4 (see ``mutants.py`` for the format)."""
+from __future__ import annotations
+
+from .submissions import Case
+
+MUTANTS: list[Case] = []
+#: test cells of ps4 that call other graded functions than their own
+USES: dict[str, set[str]] = {}
