@@ -2,11 +2,15 @@
 
 For meshes of 10k and 100k vertices with 2 and 30 bones and 4 influences per vertex:
 
-* vrmath ``linear_blend_skinning`` (sparse weights, as a glTF mesh has them),
-* vrmath ``dual_quaternion_skinning`` (the same input),
 * libigl's LBS, the peer: ``igl.lbs_matrix(V, W)`` once (it depends only on the rest pose
   and weights), then per frame the product ``M @ T`` with the stacked transposed bone
-  matrices, as libigl's tutorial does,
+  matrices, as libigl's tutorial does;
+* vrmath's like-for-like: a ``Skin(V, weights)`` built once, then ``skin.lbs(T)`` per
+  frame, with sparse ``(indices, weights)`` (as a glTF mesh has them) and with the dense
+  ``(V, B)`` weights libigl gets;
+* vrmath ``linear_blend_skinning(V, weights, T)``, which checks and lays out the rest pose
+  and weights again on every call (shown, not a target);
+* vrmath ``skin.dqs(T)`` with the sparse weights,
 
 and blend shapes on the ICT head (26,719 vertices, 10 targets) if the shared data is there
 (else on the procedural face, said so in the output).  Every call is checked against
@@ -33,7 +37,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import numpy as np  # noqa: E402
 
 from vrmath.morphing import blend_shape_deltas, blend_shapes  # noqa: E402
-from vrmath.skinning import dual_quaternion_skinning, linear_blend_skinning  # noqa: E402
+from vrmath.skinning import Skin, dual_quaternion_skinning, linear_blend_skinning  # noqa: E402
 
 
 def per_frame(fn, frames, repeat):
@@ -87,27 +91,30 @@ def bench_skinning(sizes, bones, repeat, n_frames):
             stacked = [np.ascontiguousarray(T[:, :3, :].transpose(0, 2, 1).reshape(-1, 3))
                        for T in frames]
             ref = M @ stacked[0]
-            for form in ((idx, w), W):
-                got = linear_blend_skinning(V, form, frames[0])
+            sparse, dense = Skin(V, (idx, w)), Skin(V, W)
+            for got in (sparse.lbs(frames[0]), dense.lbs(frames[0]),
+                        linear_blend_skinning(V, (idx, w), frames[0])):
                 assert np.allclose(got, ref, atol=1e-9), "vrmath LBS and libigl disagree"
-            dqs = dual_quaternion_skinning(V, (idx, w), frames[0])
-            assert np.isfinite(dqs).all()
+            dqs = sparse.dqs(frames[0])
+            assert np.allclose(dqs, dual_quaternion_skinning(V, (idx, w), frames[0]), atol=1e-12)
             t_igl = per_frame(lambda i: M @ stacked[i], range(n_frames), repeat)
-            t_sparse = per_frame(lambda i: linear_blend_skinning(V, (idx, w), frames[i]),
-                                 range(n_frames), repeat)
-            t_dense = per_frame(lambda i: linear_blend_skinning(V, W, frames[i]),
-                                range(n_frames), repeat)
-            t_dqs = per_frame(lambda i: dual_quaternion_skinning(V, (idx, w), frames[i]),
-                              range(n_frames), repeat)
-            rows.append((nv, nb, t_igl, t_sparse, t_dense, t_dqs))
+            t_sparse = per_frame(lambda i: sparse.lbs(frames[i]), range(n_frames), repeat)
+            t_dense = per_frame(lambda i: dense.lbs(frames[i]), range(n_frames), repeat)
+            t_call = per_frame(lambda i: linear_blend_skinning(V, (idx, w), frames[i]),
+                               range(n_frames), repeat)
+            t_dqs = per_frame(lambda i: sparse.dqs(frames[i]), range(n_frames), repeat)
+            rows.append((nv, nb, t_igl, t_sparse, t_dense, t_dqs, t_call))
     print("ms per frame, 4 influences per vertex, one core.  libigl: M = lbs_matrix(V, W) once,")
-    print("then M @ T per frame.  vrmath LBS with sparse (indices, weights) and with the dense")
-    print("(V, B) weights libigl gets; 'best' is the faster of the two input forms.")
+    print("then M @ T per frame.  vrmath: skin = Skin(V, weights) once, then skin.lbs(T) per")
+    print("frame, with sparse (indices, weights) and with the dense (V, B) weights libigl gets;")
+    print("'best' is the faster of the two.  'LBS call' is linear_blend_skinning(V, weights, T),")
+    print("which checks and lays out V and the weights again on every call.")
     print(f"{'vertices':>9} {'bones':>5} | {'libigl LBS':>10} {'LBS sparse':>10} {'LBS dense':>10} "
-          f"{'DQS':>8} | {'igl/best':>8} {'igl/sparse':>10} {'igl/DQS':>7}")
-    for nv, nb, a, b, c, d in rows:
-        print(f"{nv:>9} {nb:>5} | {a:10.3f} {b:10.3f} {c:10.3f} {d:8.3f} | {a / min(b, c):8.2f} "
-              f"{a / b:10.2f} {a / d:7.2f}")
+          f"{'LBS call':>9} {'DQS':>8} | {'igl/best':>8} {'igl/sparse':>10} {'igl/call':>8} "
+          f"{'igl/DQS':>7}")
+    for nv, nb, a, b, c, d, e in rows:
+        print(f"{nv:>9} {nb:>5} | {a:10.3f} {b:10.3f} {c:10.3f} {e:9.3f} {d:8.3f} | "
+              f"{a / min(b, c):8.2f} {a / b:10.2f} {a / e:8.2f} {a / d:7.2f}")
     return rows
 
 
@@ -157,10 +164,10 @@ def main(argv=None) -> int:
         return 0
     rows = bench_skinning([10_000, 100_000], [2, 30], repeat=5, n_frames=10)
     t_bs = bench_blend_shapes(repeat=5, quick=False)
-    lbs_ok = all(min(b, c) <= a for _, _, a, b, c, _ in rows)
-    dqs = [d for nv, nb, _, _, _, d in rows if nv == 100_000 and nb == 30][0]
+    lbs_ok = all(min(b, c) <= a for _, _, a, b, c, _, _ in rows)
+    dqs = [d for nv, nb, _, _, _, d, _ in rows if nv == 100_000 and nb == 30][0]
     print("\ntargets:")
-    print(f"  LBS at least as fast as libigl everywhere: {'yes' if lbs_ok else 'NO'}")
+    print(f"  LBS (Skin) at least as fast as libigl everywhere: {'yes' if lbs_ok else 'NO'}")
     print(f"  DQS 100k vertices / 30 bones < 25 ms:      {dqs:.2f} ms {'yes' if dqs < 25 else 'NO'}")
     print(f"  blend shapes < 2 ms a frame:               {t_bs:.3f} ms {'yes' if t_bs < 2 else 'NO'}")
     return 0

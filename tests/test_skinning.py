@@ -10,6 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from vrmath.meshes import mesh_volume
 from vrmath.skinning import (
+    Skin,
     SparseWeights,
     bind_pose,
     candy_wrapper_table,
@@ -93,6 +94,51 @@ def test_lbs_matches_oracle_dense_and_sparse(r):
     np.testing.assert_allclose(linear_blend_skinning(r["P"], D, r["T"]), expected, atol=1e-12)
     np.testing.assert_allclose(linear_blend_skinning(r["P"], (r["idx"], r["w"]), r["T"]),
                                expected, atol=1e-12)
+
+
+@given(rigs(), st.integers(0, 2**32 - 1))
+@settings(max_examples=60)
+def test_skin_reused_over_frames_matches_oracle(r, seed):
+    """A Skin built once skins several frames; meshes span several kernel blocks, and both
+    kernels run: bone by bone (at most 4 bones, no normals) and vertex by vertex."""
+    rng = np.random.default_rng(seed)
+    reps = int(rng.integers(1, 80))                  # up to ~960 vertices: several blocks
+    P = np.tile(r["P"], (reps, 1)) + rng.normal(size=(reps * len(r["P"]), 3))
+    idx, w = np.tile(r["idx"], (reps, 1)), np.tile(r["w"], (reps, 1))
+    D = dense_of(idx, w, r["nb"])
+    N = random_normals(rng, len(P))
+    skins = [Skin(P, D), Skin(P, (idx, w)), Skin(P, D, normals=N)]
+    for _ in range(3):
+        q = rng.normal(size=(r["nb"], 4))
+        T = rigid_matrices(q / np.linalg.norm(q, axis=1, keepdims=True), rng.normal(size=(r["nb"], 3)))
+        T[:, :3, :3] *= rng.uniform(0.5, 2.0, size=(r["nb"], 1, 1))     # LBS takes scale too
+        expected = lbs_oracle(P, D, T)
+        for skin in skins[:2]:
+            np.testing.assert_allclose(skin.lbs(T), expected, atol=1e-12)
+        pos, nrm = skins[2].lbs(T)
+        np.testing.assert_allclose(pos, expected, atol=1e-12)
+        np.testing.assert_allclose(pos, linear_blend_skinning(P, D, T), atol=0)
+        np.testing.assert_allclose(nrm, linear_blend_skinning(P, D, T, normals=N)[1], atol=0)
+
+
+def test_skin_checks_every_frame():
+    P = np.zeros((3, 3))
+    skin = Skin(P, [[0.5, 0.5]] * 3)
+    T = np.tile(np.eye(4), (2, 1, 1))
+    np.testing.assert_array_equal(skin.lbs(T.tolist()), P)      # nested lists are fine
+    bad = T.copy(); bad[1, 2, 3] = np.nan
+    with pytest.raises(ValueError, match=r"bone_transforms must be finite.*\[1, 2, 3\]"):
+        skin.lbs(bad)
+    bad = T.copy(); bad[0, 3, 1] = 1e-3
+    with pytest.raises(ValueError, match="bottom row"):
+        skin.dqs(bad)
+    with pytest.raises(ValueError, match=r"shape \(V, B\) = \(3, 3\).*got shape \(3, 2\)"):
+        skin.lbs(np.tile(np.eye(4), (3, 1, 1)))
+    sparse = Skin(P, ([[0, 4]] * 3, [[0.5, 0.5]] * 3))
+    assert sparse.n_bones == 5
+    with pytest.raises(ValueError, match="vertex 0 refers to bone 4, but there are 2 bones"):
+        sparse.lbs(T)
+    np.testing.assert_array_equal(sparse.lbs(np.tile(np.eye(4), (7, 1, 1))), P)  # extra bones
 
 
 def test_lbs_normals_use_inverse_transpose():

@@ -25,9 +25,9 @@ arrays ``(V, K)`` (or a :class:`SparseWeights`): vertex ``v`` is influenced by b
 ``weights[v, k]`` (the layout of glTF's ``JOINTS_0``/``WEIGHTS_0``).  Zero weights are
 ignored, so padding entries may carry any valid bone index.
 
-The per-vertex loops are numba kernels (:func:`vrmath._kernels.kernel`); they check the
-weights while they blend, and on a problem the caller explains it with
-:func:`validate_weights`.
+The loops are numba kernels (:func:`vrmath._kernels.kernel`).  A :class:`Skin` checks
+the rest pose and weights once (a problem is explained by :func:`validate_weights`) and
+then skins frame after frame; the two functions build one per call.
 """
 from __future__ import annotations
 
@@ -45,6 +45,7 @@ from .quaternion import quat_from_matrix, quat_identity, quat_rotate, quat_to_ma
 
 __all__ = [
     "SparseWeights",
+    "Skin",
     "linear_blend_skinning",
     "dual_quaternion_skinning",
     "validate_weights",
@@ -181,13 +182,14 @@ def validate_weights(weights: Any, n_bones: int | None = None, *, renormalize: b
             f"for bone {idx[v, k]}"
         )
     used = w != 0
-    if n_bones is not None and not dense:
-        bad = used & ((idx < 0) | (idx >= n_bones))
+    if not dense:
+        bad = used & ((idx < 0) | (idx >= (n_bones if n_bones is not None else np.inf)))
         if bad.any():
             v, k = np.argwhere(bad)[0]
+            known = f", but there are {n_bones} bones (valid indices 0..{n_bones - 1})" \
+                if n_bones is not None else " (bone indices start at 0)"
             raise ValueError(
-                f"{name}: bone index out of range: vertex {v} refers to bone {idx[v, k]}, but "
-                f"there are {n_bones} bones (valid indices 0..{n_bones - 1})"
+                f"{name}: bone index out of range: vertex {v} refers to bone {idx[v, k]}{known}"
             )
     s = w.sum(axis=1)
     if renormalize:
@@ -422,8 +424,111 @@ def skinning_transforms(pose: ArrayLike, inverse_bind: ArrayLike) -> FloatArray:
 # kernels
 # --------------------------------------------------------------------------------------
 @kernel
+def _check_weights_kernel(idx, W, n_bones, tol):  # pragma: no cover - compiled
+    """(status, most non-zero influences of a vertex, highest bone used) of the weights."""
+    kmax, top = 0, -1
+    for v in range(idx.shape[0]):
+        total = 0.0
+        count = 0
+        for k in range(idx.shape[1]):
+            w = W[v, k]
+            if w != w:
+                return _NONFINITE, 0, 0
+            if w == 0.0:
+                continue
+            if w < 0.0:
+                return _NEGATIVE, 0, 0
+            b = idx[v, k]
+            if b < 0 or (n_bones >= 0 and b >= n_bones):
+                return _BAD_INDEX, 0, 0
+            total += w
+            count += 1
+            top = max(top, b)
+        if not abs(total - 1.0) <= tol:
+            return _NONFINITE if total != total else _BAD_SUM, 0, 0
+        kmax = max(kmax, count)
+    return _OK, kmax, top
+
+
+@kernel
+def _compact_kernel(idx, W, idx_out, w_out, by_bone):  # pragma: no cover - compiled
+    """Each vertex's non-zero influences first (padding: weight 0 on its first bone);
+    with ``by_bone`` of shape (B, V) also the dense weights transposed."""
+    for v in range(idx.shape[0]):
+        j = 0
+        for k in range(idx.shape[1]):
+            if W[v, k] != 0.0:
+                idx_out[v, j] = idx[v, k]
+                w_out[v, j] = W[v, k]
+                j += 1
+        for k in range(j, idx_out.shape[1]):
+            idx_out[v, k] = idx_out[v, 0] if j > 0 else 0
+            w_out[v, k] = 0.0
+        if by_bone.shape[0]:
+            for b in range(by_bone.shape[0]):
+                by_bone[b, v] = 0.0
+            for k in range(j):
+                by_bone[idx_out[v, k], v] += w_out[v, k]
+
+
+@kernel
+def _bones_ok(T):  # pragma: no cover - compiled
+    """True if every bone matrix is finite with bottom row [0, 0, 0, 1] (to 1e-9)."""
+    for b in range(T.shape[0]):
+        for i in range(4):
+            for j in range(4):
+                if not abs(T[b, i, j]) < np.inf:
+                    return False
+            if abs(T[b, 3, i] - (1.0 if i == 3 else 0.0)) > 1e-9:
+                return False
+    return True
+
+
+#: vertices per block of :func:`_lbs_by_bone_kernel`: its scratch stays in L1 cache
+_BLOCK = 256
+
+
+@kernel
+def _lbs_by_bone_kernel(PT, WT, T, out):  # pragma: no cover - compiled
+    """u = sum_b w_b (T_b p) bone by bone over blocks of vertices, for few bones.
+
+    The rest pose and weights come transposed, ``PT (3, V)`` and ``WT (B, V)``, so the
+    inner loop over a block's vertices reads and writes contiguous columns: no branches,
+    the bone's matrix in registers, and the compiler vectorises it.  The block is then
+    interleaved into ``out (V, 3)``.
+    """
+    n_vertices = PT.shape[1]
+    ax, ay, az = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
+    for s in range(0, n_vertices, _BLOCK):
+        n = min(_BLOCK, n_vertices - s)
+        xs, ys, zs = PT[0, s:s + n], PT[1, s:s + n], PT[2, s:s + n]
+        for b in range(WT.shape[0]):
+            r00, r01, r02, tx = T[b, 0, 0], T[b, 0, 1], T[b, 0, 2], T[b, 0, 3]
+            r10, r11, r12, ty = T[b, 1, 0], T[b, 1, 1], T[b, 1, 2], T[b, 1, 3]
+            r20, r21, r22, tz = T[b, 2, 0], T[b, 2, 1], T[b, 2, 2], T[b, 2, 3]
+            ws = WT[b, s:s + n]
+            if b == 0:
+                for i in range(n):
+                    w, x, y, z = ws[i], xs[i], ys[i], zs[i]
+                    ax[i] = w * (r00 * x + r01 * y + r02 * z + tx)
+                    ay[i] = w * (r10 * x + r11 * y + r12 * z + ty)
+                    az[i] = w * (r20 * x + r21 * y + r22 * z + tz)
+            else:
+                for i in range(n):
+                    w, x, y, z = ws[i], xs[i], ys[i], zs[i]
+                    ax[i] += w * (r00 * x + r01 * y + r02 * z + tx)
+                    ay[i] += w * (r10 * x + r11 * y + r12 * z + ty)
+                    az[i] += w * (r20 * x + r21 * y + r22 * z + tz)
+        for i in range(n):
+            out[s + i, 0], out[s + i, 1], out[s + i, 2] = ax[i], ay[i], az[i]
+
+
+@kernel
 def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no cover
-    """u = sum_k w_k (T_k p) for each vertex; normals by the cofactor matrix of the blend."""
+    """u = sum_k w_k (T_k p) vertex by vertex; normals by the cofactor matrix of the blend.
+
+    The weights are checked on the way (a status code says what is wrong).
+    """
     n_bones = T.shape[0]
     for v in range(P.shape[0]):
         x, y, z = P[v, 0], P[v, 1], P[v, 2]
@@ -469,39 +574,9 @@ def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no
     return _OK
 
 
-@kernel
-def _lbs_dense_kernel(P, W, T, tol, out_p):  # pragma: no cover
-    """u = sum_b w_b (T_b p) for dense weights, one bone at a time over all vertices.
-
-    With few bones this order is faster: the inner loop over vertices has no branches
-    and the bone's matrix stays in registers, so the compiler can vectorise it.
-    """
-    n_vertices, n_bones = W.shape
-    for v in range(n_vertices):
-        total = 0.0
-        for b in range(n_bones):
-            if W[v, b] < 0.0:
-                return _NEGATIVE
-            total += W[v, b]
-        if not abs(total - 1.0) <= tol:
-            return _NONFINITE if total != total else _BAD_SUM
-        out_p[v, 0], out_p[v, 1], out_p[v, 2] = 0.0, 0.0, 0.0
-    for b in range(n_bones):
-        r00, r01, r02, tx = T[b, 0, 0], T[b, 0, 1], T[b, 0, 2], T[b, 0, 3]
-        r10, r11, r12, ty = T[b, 1, 0], T[b, 1, 1], T[b, 1, 2], T[b, 1, 3]
-        r20, r21, r22, tz = T[b, 2, 0], T[b, 2, 1], T[b, 2, 2], T[b, 2, 3]
-        for v in range(n_vertices):
-            w = W[v, b]
-            x, y, z = P[v, 0], P[v, 1], P[v, 2]
-            out_p[v, 0] += w * (r00 * x + r01 * y + r02 * z + tx)
-            out_p[v, 1] += w * (r10 * x + r11 * y + r12 * z + ty)
-            out_p[v, 2] += w * (r20 * x + r21 * y + r22 * z + tz)
-    return _OK
-
-
-#: Dense weights with at most this many bones go bone by bone (see _lbs_dense_kernel);
-#: with more, skipping the zero weights row by row is faster.
-_DENSE_BY_BONE = 4
+#: With at most this many bones LBS goes bone by bone (:func:`_lbs_by_bone_kernel`);
+#: with more, vertex by vertex over each vertex's few influences.
+_BY_BONE = 4
 
 
 @kernel
@@ -564,14 +639,11 @@ def _dq_blend_kernel(idx, W, Q, tol, out_real, out_dual):  # pragma: no cover
 # --------------------------------------------------------------------------------------
 # skinning
 # --------------------------------------------------------------------------------------
-def _skin_args(vertices: ArrayLike, weights: Any, bone_transforms: ArrayLike,
-               normals: ArrayLike | None):
+def _rest(vertices: ArrayLike, normals: ArrayLike | None) -> tuple[FloatArray, FloatArray | None]:
     P = as_float_array(vertices, "vertices", last=3)
     if P.ndim != 2:
         raise ValueError(f"vertices must have shape (V, 3), got shape {P.shape}")
     check_finite(P, "vertices")
-    T = _bones(bone_transforms)
-    idx, w, dense = _as_weights(weights, P.shape[0], T.shape[0])
     N = None
     if normals is not None:
         N = as_float_array(normals, "normals", last=3)
@@ -581,7 +653,7 @@ def _skin_args(vertices: ArrayLike, weights: Any, bone_transforms: ArrayLike,
             )
         check_finite(N, "normals")
         N = np.ascontiguousarray(N)
-    return np.ascontiguousarray(P), idx, w, dense, T, N
+    return np.ascontiguousarray(P), N
 
 
 def _raise_weights(status: int, idx, w, dense, n_bones) -> None:
@@ -589,9 +661,171 @@ def _raise_weights(status: int, idx, w, dense, n_bones) -> None:
         _weights_problem(idx, w, dense, n_bones, "weights")
 
 
+def _lbs(P, N, idx, w, dense, T):
+    """Positions (and normals if ``N``) by :func:`_lbs_kernel`, weights checked on the way."""
+    out_p = np.empty_like(P)
+    out_n = np.empty_like(P) if N is not None else _NO_NORMALS
+    status = _lbs_kernel(P, N if N is not None else out_n, idx, w, T, WEIGHT_SUM_TOL,
+                         N is not None, out_p, out_n)
+    if status != _OK:
+        _raise_weights(status, idx, w, dense, T.shape[0])
+        raise ValueError("linear_blend_skinning produced non-finite positions")
+    return (out_p, out_n) if N is not None else out_p
+
+
+def _bone_dqs(bone_transforms: ArrayLike, rigid_tol: float, check) -> FloatArray:
+    """Unit dual quaternions (B, 8) of the bones, given as matrices or dual quaternions;
+    ``check(T)`` validates the matrices (or identities standing in for their count)."""
+    bt = as_float_array(bone_transforms, "bone_transforms")
+    if bt.ndim == 2 and bt.shape[-1] == 8:
+        Q = _dq(bt, "bone_transforms", unit=True)
+        check(np.broadcast_to(np.eye(4), (len(Q), 4, 4)))
+    else:
+        Q = rigid_bone_dual_quaternions(check(bt), tol=rigid_tol)
+    return np.ascontiguousarray(Q)
+
+
+def _dqs(P, N, idx, w, dense, Q):
+    real, dual = np.empty((P.shape[0], 4)), np.empty((P.shape[0], 4))
+    status = _dq_blend_kernel(idx, w, Q, WEIGHT_SUM_TOL, real, dual)
+    if status == _ZERO_BLEND:  # pragma: no cover - the sign correction prevents it
+        raise ValueError("the blended dual quaternion of a vertex is zero")
+    if status != _OK:
+        _raise_weights(status, idx, w, dense, Q.shape[0])
+    # the kernel made each (real, dual) a unit dual quaternion: move the points with it
+    out_p = _move(real, dual, P)
+    return out_p if N is None else (out_p, quat_rotate(real, N))
+
+
+class Skin:
+    """A mesh bound to its bones, checked and laid out once, then skinned frame by frame.
+
+    The rest pose, the weights and the normals do not change while a model animates;
+    only the bone transforms do.  A ``Skin`` validates them once (the checks of
+    :func:`validate_weights`), keeps each vertex's non-zero influences only and, for
+    rigs of at most four bones, a transposed copy that the LBS kernel streams through.
+    Each :meth:`lbs` or :meth:`dqs` call then checks only the bone transforms.  This is
+    what a slider or an animation loop should hold on to; :func:`linear_blend_skinning`
+    and :func:`dual_quaternion_skinning` build one per call.
+
+    Parameters
+    ----------
+    vertices : array_like, shape (V, 3)
+        Rest-pose (bind-pose) positions in model coordinates.
+    weights : array_like (V, B), or tuple ``(indices (V, K), weights (V, K))``
+        Non-negative weights summing to 1 per vertex (see the module docstring).
+    normals : array_like, shape (V, 3), optional
+        Rest-pose unit normals; if given, :meth:`lbs` and :meth:`dqs` return skinned
+        normals too.
+
+    Attributes
+    ----------
+    n_vertices : int
+    n_bones : int
+        Bones the weights refer to: the columns of dense weights, or the highest index
+        used plus one for sparse weights (a frame may pass more bones than that).
+
+    Raises
+    ------
+    ValueError
+        For weights of the wrong shape, negative, not summing to 1, negative bone
+        indices, or non-finite input.
+
+    Examples
+    --------
+    >>> skin = Skin([[1.0, 0, 0]], [[0.5, 0.5]])
+    >>> T = np.stack([np.eye(4), np.eye(4)]); T[1, :3, 3] = [0, 2, 0]   # bone 1 lifted 2
+    >>> skin.lbs(T)
+    array([[1., 1., 0.]])
+    """
+
+    def __init__(self, vertices: ArrayLike, weights: Any, *, normals: ArrayLike | None = None):
+        self._P, self._N = _rest(vertices, normals)
+        idx, w, dense = _as_weights(weights, self._P.shape[0], None)
+        n_bones = w.shape[1] if dense else -1
+        status, kmax, top = _check_weights_kernel(idx, w, n_bones, WEIGHT_SUM_TOL)
+        if status != _OK:
+            _weights_problem(idx, w, dense, n_bones if dense else None, "weights")
+        self.n_vertices = self._P.shape[0]
+        self.n_bones = int(w.shape[1] if dense else top + 1)
+        self._dense = dense
+        P = self._P
+        k = max(int(kmax), 1)
+        self._idx = np.zeros((P.shape[0], k), dtype=np.int64)
+        self._w = np.zeros((P.shape[0], k))
+        by_bone = self.n_bones <= _BY_BONE and self._N is None
+        self._WT = np.zeros((self.n_bones if by_bone else 0, P.shape[0]))
+        _compact_kernel(idx, w, self._idx, self._w, self._WT)
+        self._PT = np.ascontiguousarray(self._P.T) if by_bone else None
+
+    def _bones(self, bone_transforms: ArrayLike) -> FloatArray:
+        """The frame's bone matrices, checked against this skin (cheap for float arrays)."""
+        T = bone_transforms
+        if not (isinstance(T, np.ndarray) and T.dtype == np.float64 and T.ndim == 3
+                and T.shape[1:] == (4, 4) and _bones_ok(T)):
+            T = _bones(bone_transforms)      # explains what is wrong, or converts
+        n = T.shape[0]
+        if (n != self.n_bones) if self._dense else (n < self.n_bones):
+            if self._dense:
+                raise ValueError(
+                    f"weights must have shape (V, B) = ({self.n_vertices}, {n}) with one "
+                    f"column per bone ({n} bone transforms), got shape "
+                    f"({self.n_vertices}, {self.n_bones})"
+                )
+            bad = (self._idx >= n) & (self._w != 0)
+            v, k = np.argwhere(bad)[0]
+            raise ValueError(
+                f"weights: bone index out of range: vertex {v} refers to bone "
+                f"{self._idx[v, k]}, but there are {n} bones (valid indices 0..{n - 1})"
+            )
+        return T
+
+    def lbs(self, bone_transforms: ArrayLike):
+        """Linear blend skinning of this mesh for one frame.
+
+        Parameters
+        ----------
+        bone_transforms : array_like, shape (B, 4, 4)
+            ``T_i = B_i(t) M_i^-1`` (any affine matrices).
+
+        Returns
+        -------
+        positions : ndarray, shape (V, 3)
+        normals : ndarray, shape (V, 3)
+            Only if the skin has normals.
+        """
+        T = self._bones(bone_transforms)
+        if self._PT is None:
+            return _lbs(self._P, self._N, self._idx, self._w, False, T)
+        out_p = np.empty((self.n_vertices, 3))
+        _lbs_by_bone_kernel(self._PT, self._WT, T, out_p)
+        return out_p
+
+    def dqs(self, bone_transforms: ArrayLike, *, rigid_tol: float = RIGID_TOL):
+        """Dual-quaternion skinning of this mesh for one frame.
+
+        Parameters
+        ----------
+        bone_transforms : array_like, shape (B, 4, 4) or (B, 8)
+            Rigid ``T_i``, or their unit dual quaternions (either sign).
+        rigid_tol : float
+            Tolerance for the rigidity check of the bones (see :data:`RIGID_TOL`).
+
+        Returns
+        -------
+        positions : ndarray, shape (V, 3)
+        normals : ndarray, shape (V, 3)
+            Only if the skin has normals.
+        """
+        Q = _bone_dqs(bone_transforms, rigid_tol, self._bones)
+        return _dqs(self._P, self._N, self._idx, self._w, False, Q)
+
+
 def linear_blend_skinning(vertices: ArrayLike, weights: Any, bone_transforms: ArrayLike, *,
                           normals: ArrayLike | None = None):
     """Linear blend skinning: ``u = (sum_i w_i T_i) p`` for every vertex.
+
+    For many frames of one mesh, build a :class:`Skin` once and call its ``lbs``.
 
     Parameters
     ----------
@@ -627,23 +861,17 @@ def linear_blend_skinning(vertices: ArrayLike, weights: Any, bone_transforms: Ar
     >>> linear_blend_skinning([[1.0, 0, 0]], ([[1, 0]], [[1.0, 0.0]]), T)  # sparse form
     array([[1., 2., 0.]])
     """
-    P, idx, w, dense, T, N = _skin_args(vertices, weights, bone_transforms, normals)
-    out_p = np.empty_like(P)
-    if dense and N is None and T.shape[0] <= _DENSE_BY_BONE:
-        status = _lbs_dense_kernel(P, w, T, WEIGHT_SUM_TOL, out_p)
-    else:
-        out_n = np.empty_like(P) if N is not None else _NO_NORMALS
-        status = _lbs_kernel(P, N if N is not None else out_n, idx, w, T, WEIGHT_SUM_TOL,
-                             N is not None, out_p, out_n)
-    if status != _OK:
-        _raise_weights(status, idx, w, dense, T.shape[0])
-        raise ValueError("linear_blend_skinning produced non-finite positions")
-    return (out_p, out_n) if N is not None else out_p
+    P, N = _rest(vertices, normals)
+    T = _bones(bone_transforms)
+    idx, w, dense = _as_weights(weights, P.shape[0], T.shape[0])
+    return _lbs(P, N, idx, w, dense, T)
 
 
 def dual_quaternion_skinning(vertices: ArrayLike, weights: Any, bone_transforms: ArrayLike, *,
                              normals: ArrayLike | None = None, rigid_tol: float = RIGID_TOL):
     """Dual-quaternion skinning (Kavan et al. 2008): blend rigid motions, not matrices.
+
+    For many frames of one mesh, build a :class:`Skin` once and call its ``dqs``.
 
     For every vertex: take the unit dual quaternions ``q_i`` of its bones' rigid
     ``T_i``, flip those with ``q_i . q_d < 0`` where ``d`` is the vertex's dominant
@@ -685,26 +913,10 @@ def dual_quaternion_skinning(vertices: ArrayLike, weights: Any, bone_transforms:
     >>> linear_blend_skinning([[0.0, 1.0, 0.0]], [[0.5, 0.5]], T) + 0.0
     array([[0., 0., 0.]])
     """
-    bt = as_float_array(bone_transforms, "bone_transforms")
-    if bt.ndim == 2 and bt.shape[-1] == 8:
-        Q = _dq(bt, "bone_transforms", unit=True)  # the bones given as dual quaternions
-        P, idx, w, dense, _, N = _skin_args(vertices, weights, np.broadcast_to(
-            np.eye(4), (len(Q), 4, 4)), normals)
-    else:
-        P, idx, w, dense, T, N = _skin_args(vertices, weights, bone_transforms, normals)
-        Q = rigid_bone_dual_quaternions(T, tol=rigid_tol)
-    Q = np.ascontiguousarray(Q)
-    real, dual = np.empty((P.shape[0], 4)), np.empty((P.shape[0], 4))
-    status = _dq_blend_kernel(idx, w, Q, WEIGHT_SUM_TOL, real, dual)
-    if status == _ZERO_BLEND:  # pragma: no cover - the sign correction prevents it
-        raise ValueError("the blended dual quaternion of a vertex is zero")
-    if status != _OK:
-        _raise_weights(status, idx, w, dense, Q.shape[0])
-    # the kernel made each (real, dual) a unit dual quaternion: move the points with it
-    out_p = _move(real, dual, P)
-    if N is None:
-        return out_p
-    return out_p, quat_rotate(real, N)
+    P, N = _rest(vertices, normals)
+    Q = _bone_dqs(bone_transforms, rigid_tol, _bones)
+    idx, w, dense = _as_weights(weights, P.shape[0], len(Q))
+    return _dqs(P, N, idx, w, dense, Q)
 
 
 # --------------------------------------------------------------------------------------
