@@ -87,12 +87,17 @@ def test_withheld_vrmath_lacks_the_graded_functions(assignment, tmp_path):
     code = (
         "import importlib, inspect, sys\n"
         f"sys.path.insert(0, {str(dest.parent)!r})\n"
-        "import vrmath, vrmath.morphing\n"
+        "import vrmath, vrmath.morphing, vrmath.skinning, vrmath.dualquat, vrmath.meshes\n"
+        "import vrmath.fusion\n"
+        "MODULES = [vrmath, vrmath.morphing, vrmath.skinning, vrmath.dualquat, vrmath.meshes,\n"
+        "           vrmath.fusion]\n"
         f"assert vrmath.__file__.startswith({str(dest)!r}), vrmath.__file__\n"
         "def check(names):\n"
         "    ok = 0\n"
         "    for n in names:\n"
-        "        f = getattr(vrmath, n, None) or getattr(vrmath.morphing, n)\n"
+        "        f = next((getattr(m, n) for m in MODULES if hasattr(m, n)), None)\n"
+        "        assert f is not None, f'{n} is withheld but no vrmath module defines it'\n"
+        "        f = getattr(f, 'py_func', f)   # a numba kernel: its Python body\n"
         "        try:\n"
         "            n_args = sum(p.default is p.empty and p.kind == p.POSITIONAL_OR_KEYWORD\n"
         "                         for p in inspect.signature(f).parameters.values())\n"
@@ -104,8 +109,8 @@ def test_withheld_vrmath_lacks_the_graded_functions(assignment, tmp_path):
         "    return ok == len(names)\n"
         f"names = {list(names)!r}\n"
         "first = check(names)\n"
-        "for m in ('vrmath.quaternion', 'vrmath.euler', 'vrmath.morphing'):\n"
-        "    importlib.reload(sys.modules[m])\n"
+        "for m in MODULES[1:] + [vrmath.quaternion, vrmath.euler]:\n"
+        "    importlib.reload(m)\n"
         "print(first and check(names))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          cwd=tmp_path)

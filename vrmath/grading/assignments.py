@@ -48,10 +48,14 @@ WITHHELD: dict[str, Withheld] = {
                    "_robust_kernel"),
         modules=("scipy.spatial.transform", "ahrs", "imufusion", "vqf"),
     ),
+    # the dual-quaternion read-in (d = 1/2 t r) and read-out (t = 2 d r*) are part of
+    # DQS, the volume of the candy wrapper; Skin and the kernels compute the same blends
     "ps5_skinning": Withheld(
-        functions=("linear_blend_skinning", "dual_quaternion_skinning", "rigid_bone_dual_quaternions",
-                   "candy_wrapper_table", "dq_from_matrix", "dq_transform_points", "dq_normalize",
-                   "_lbs_kernel", "_lbs_dense_kernel", "_dq_blend_kernel"),
+        functions=("linear_blend_skinning", "dual_quaternion_skinning", "Skin",
+                   "rigid_bone_dual_quaternions", "candy_wrapper_table", "mesh_volume",
+                   "dq_from_rt", "dq_to_rt", "dq_from_matrix", "dq_to_matrix",
+                   "dq_transform_points", "dq_normalize", "_move",
+                   "_lbs_by_bone_kernel", "_lbs_kernel", "_dq_blend_kernel"),
         modules=("scipy.spatial.transform", "igl"),
     ),
     "ps6_blend_shapes": Withheld(

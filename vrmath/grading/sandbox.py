@@ -57,17 +57,21 @@ def bwrap_available() -> bool:
 
 
 def _withhold_source(source: str, names: set[str], module: str) -> str:
-    """``source`` with the bodies of top-level functions in ``names`` replaced by a raise."""
+    """``source`` with the bodies of top-level functions in ``names`` replaced by a raise
+    (and those of classes in ``names`` by a constructor that raises)."""
     tree = ast.parse(source)
     lines = source.splitlines(keepends=True)
-    defs = [n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name in names]
+    defs = [n for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name in names]
     for node in sorted(defs, key=lambda n: n.lineno, reverse=True):
         first = node.body[0]
         indent = " " * first.col_offset
         msg = (f"vrmath.{node.name} is not available while this assignment is graded: "
                f"write your own {node.name}")
         start, end = first.lineno - 1, node.end_lineno
-        lines[start:end] = [f"{indent}raise NotImplementedError({msg!r})\n"]
+        body = [f"{indent}raise NotImplementedError({msg!r})\n"]
+        if isinstance(node, ast.ClassDef):   # a class that cannot be made, methods and all
+            body = [f"{indent}def __init__(self, *args, **kwargs):\n", "    " + body[0]]
+        lines[start:end] = body
     return "".join(lines)
 
 
