@@ -46,7 +46,10 @@ WITHHELD: dict[str, Withheld] = {
                    "robust_complementary_filter", "flatland_integrate_gyro", "flatland_accel_angle",
                    "flatland_complementary_filter", "_integrate_kernel", "_complementary_kernel",
                    "_robust_kernel"),
-        modules=("scipy.spatial.transform", "ahrs", "imufusion", "vqf"),
+        # the data modules too: a filter that read the motion-capture truth itself would
+        # score without filtering
+        modules=("scipy.spatial.transform", "ahrs", "imufusion", "vqf", "vrmath.datasets",
+                 "h5py", "pooch"),
     ),
     # the dual-quaternion read-in (d = 1/2 t r) and read-out (t = 2 d r*) are part of
     # DQS, the volume of the candy wrapper; Skin and the kernels compute the same blends
