@@ -94,6 +94,28 @@ def estimates(rec: Any) -> dict[str, NDArray[np.float64]]:
     }
 
 
+_library_estimates = estimates   # ImuScene's keyword of the same name hides it there
+
+
+def _given_estimates(given: dict[str, Any] | None, n: int) -> dict[str, NDArray[np.float64]]:
+    """Check the ``estimates`` passed to :class:`ImuScene`: known names, ``(n, 4)`` each."""
+    if given is None:
+        return {}
+    if not isinstance(given, dict):
+        raise TypeError(f"estimates must be a dict of method name to (N, 4) quaternions, "
+                        f"got {type(given).__name__}")
+    unknown = sorted(set(given) - set(METHODS))
+    if unknown:
+        raise ValueError(f"estimates: unknown methods {unknown}; the scene shows {list(METHODS)}")
+    out = {}
+    for name, q in given.items():
+        a = np.array(q, dtype=np.float64)
+        if a.shape != (n, 4):
+            raise ValueError(f"estimates[{name!r}] must have shape ({n}, 4) like the recording, "
+                             f"got shape {a.shape}")
+        out[name] = a
+    return out
+
 class ImuScene(_RigidScene):
     """Play back an IMU recording: four estimates beside the truth, with a time slider.
 
@@ -110,6 +132,11 @@ class ImuScene(_RigidScene):
         Default :func:`load_imu` (BROAD if available, else simulated).
     source : str, optional
         Shown in the title.
+    estimates : dict of str to array_like (N, 4), optional
+        Orientation estimates (body -> Y-up world) to show instead of vrmath's, keyed by
+        the names in ``METHODS`` (``"gyro only"``, ``"accelerometer only"``,
+        ``"complementary"``, ``"robust"``); the ones not given are vrmath's.  This is how
+        an exercise shows a student's own filter in the scene.
 
     Examples
     --------
@@ -118,14 +145,26 @@ class ImuScene(_RigidScene):
     >>> s.index
     250
     >>> s.close()
+
+    Someone else's estimate in place of vrmath's (here: a filter that never moves):
+
+    >>> rec = simulated_recording(duration=2.0)
+    >>> still = np.tile([1.0, 0.0, 0.0, 0.0], (len(rec.gyro), 1))
+    >>> s = ImuScene(rec, window_size=(360, 240), estimates={"complementary": still})
+    >>> from vrmath.fusion import inclination_error
+    >>> bool(np.allclose(s.err["complementary"], np.degrees(inclination_error(still, rec.orientation))))
+    True
+    >>> s.close()
     """
 
     def __init__(self, rec: Any = None, source: str | None = None,
-                 window_size: tuple[int, int] = (900, 560), max_plot_points: int = 1500) -> None:
+                 window_size: tuple[int, int] = (900, 560), max_plot_points: int = 1500,
+                 *, estimates: dict[str, Any] | None = None) -> None:
         from .. import fusion as F
 
         if rec is None:
             rec, source = load_imu()
+        given = _given_estimates(estimates, len(rec.gyro))
         self.rec, self.source = rec, source or "recording"
         super().__init__(shape=(2, 3), window_size=window_size)
         n = len(rec.gyro)
@@ -133,7 +172,7 @@ class ImuScene(_RigidScene):
         self.truth = rec.orientation
         known = np.isfinite(self.truth).all(axis=1)
         self.known = known
-        raw = estimates(rec)
+        raw = {**(_library_estimates(rec) if len(given) < len(METHODS) else {}), **given}
         mask = rec.movement & known
         self.q = {m: F.align_heading(q, self.truth, mask) for m, q in raw.items()}
         self.err = {m: np.degrees(F.inclination_error(q, self.truth)) for m, q in raw.items()}
