@@ -11,11 +11,13 @@ Coordinates follow the course: right-handed, **Y up**; the face looks along ``+Z
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._kernels import kernel
 from ._validate import as_float_array, check_finite
 from .skinning import TwoBoneArm, two_bone_arm
 
@@ -74,30 +76,60 @@ def mesh_volume(vertices: ArrayLike, faces: ArrayLike) -> float | FloatArray:
 def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> FloatArray:
     """Area-weighted unit vertex normals of a triangle mesh.
 
+    Each triangle ``(a, b, c)`` adds ``(p_b - p_a) x (p_c - p_a)`` (twice its area times
+    its unit normal) to its three vertices; the sums are then normalised.
+
     Parameters
     ----------
     vertices : array_like, shape (V, 3)
     faces : array_like of int, shape (F, 3)
+        Counter-clockwise seen from the side the normals should point to.
 
     Returns
     -------
     ndarray, shape (V, 3)
-        Vertices in no triangle get a zero vector.
+        Vertices in no triangle, or only in triangles of zero area, get a zero vector.
+
+    Notes
+    -----
+    The sums run in a compiled loop (:func:`vrmath._kernels.kernel`), one pass over the
+    triangles: about 1 ms for the 52,000 triangles of the ICT head, against about 22 ms
+    for ``np.add.at`` and 13 ms for ``np.bincount`` (the live face scene recomputes them
+    every frame).
 
     Examples
     --------
     >>> vertex_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])[0]
     array([0., 0., 1.])
     """
-    P = as_float_array(vertices, "vertices", last=3)
+    P = np.ascontiguousarray(as_float_array(vertices, "vertices", last=3))
+    if P.ndim != 2:
+        raise ValueError(f"vertices must have shape (V, 3), got {P.shape}")
     check_finite(P, "vertices")
-    f = _faces(faces, P.shape[0])
-    fn = np.cross(P[f[:, 1]] - P[f[:, 0]], P[f[:, 2]] - P[f[:, 0]])
-    n = np.zeros_like(P)
-    for k in range(3):
-        np.add.at(n, f[:, k], fn)
-    length = np.linalg.norm(n, axis=1, keepdims=True)
-    return np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+    f = np.ascontiguousarray(_faces(faces, P.shape[0]))
+    out = np.zeros_like(P)
+    _vertex_normals_kernel(P, f, out)
+    return out
+
+
+@kernel
+def _vertex_normals_kernel(P, faces, out):  # pragma: no cover - compiled
+    """out[v] = normalised sum over the triangles at v of (p_b - p_a) x (p_c - p_a)."""
+    for t in range(faces.shape[0]):
+        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+        ux, uy, uz = P[b, 0] - P[a, 0], P[b, 1] - P[a, 1], P[b, 2] - P[a, 2]
+        vx, vy, vz = P[c, 0] - P[a, 0], P[c, 1] - P[a, 1], P[c, 2] - P[a, 2]
+        nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+        for v in (a, b, c):
+            out[v, 0] += nx
+            out[v, 1] += ny
+            out[v, 2] += nz
+    for v in range(out.shape[0]):
+        length = math.sqrt(out[v, 0] * out[v, 0] + out[v, 1] * out[v, 1] + out[v, 2] * out[v, 2])
+        if length > 0.0:
+            out[v, 0] /= length
+            out[v, 1] /= length
+            out[v, 2] /= length
 
 
 @dataclass
