@@ -56,6 +56,24 @@ def test_ordinary_student_code_is_fine():
     assert audit_code(src, "c", protected, "ps1_quaternions", None, imports) == []
 
 
+def test_locals_of_locked_helpers_are_not_protected(tmp_path):
+    """A locked cell's helper has a local ``out``; a student's own local ``out`` is fine,
+    but writing into the locked cell's module-level names is still patching."""
+    from vrmath.grading.audit import _defined_names
+    locked = ("import numpy as np\nLIMIT = 3\ndef helper(x):\n    out = np.zeros(3)\n"
+              "    out[0] = x\n    return out\nclass Tally:\n    count = 0\n"
+              "def mark():\n    global SEEN\n    SEEN = 1\n")
+    protected = _defined_names(locked)
+    assert protected == {"np", "LIMIT", "helper", "Tally", "mark", "SEEN"}
+    imports = {"np": "numpy"}
+    honest = ("def integrate(gyro):\n    out = np.empty((len(gyro), 4))\n    out[0] = 1.0\n"
+              "    LIMIT = 5\n    f = lambda helper: helper + 1\n    return out\n")
+    assert audit_code(honest, "c", protected, "", None, imports) == []
+    for patch in ("LIMIT = 4\n", "Tally.count = 5\n", "def f():\n    global LIMIT\n    LIMIT = 9\n",
+                  "def f():\n    Tally.count = 2\n", "def f():\n    helper.__defaults__ = (1,)\n"):
+        assert any(f.severity == "cheat" for f in audit_code(patch, "c", protected, "", None, imports)), patch
+
+
 @pytest.mark.parametrize("src, severity", [
     ("from vrmath import slerp", "function"),
     ("import vrmath as v\nx = v.slerp", "function"),

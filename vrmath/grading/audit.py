@@ -170,8 +170,18 @@ class _Visitor(ast.NodeVisitor):
 
     def _scoped(self, node: ast.AST) -> None:
         self._depth += 1
-        self.generic_visit(node)
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            declared = {n for g in ast.walk(node) if isinstance(g, ast.Global) for n in g.names}
+            self._function_locals.append(_bound_names(node) - declared - {getattr(node, "name", "")})
+            self.generic_visit(node)
+            self._function_locals.pop()
+        else:
+            self.generic_visit(node)
         self._depth -= 1
+
+    def _shadowed(self, name: str) -> bool:
+        """``name`` is a local of an enclosing function here, not the locked cell's."""
+        return name not in self._globals and any(name in f for f in self._function_locals)
 
     def visit_FunctionDef(self, node: ast.FunctionDef) -> None:
         self._rebinds(node.name)
@@ -217,14 +227,14 @@ class _Visitor(ast.NodeVisitor):
                 self.flag("function", f"calls the reference {_dotted(node)}")
             if len(parts) > 1 and parts[1] in ("quaternion", "euler", "_kernels", "Quaternion"):
                 self.flag("function", f"uses vrmath's internals ({_dotted(node)})")
-        if isinstance(node.ctx, (ast.Store, ast.Del)) and root is not None and (
+        if isinstance(node.ctx, (ast.Store, ast.Del)) and root is not None and not self._shadowed(root) and (
                 root in self.imported or root in self.protected or root not in self._locals):
             self.flag("cheat", f"assigns to {_dotted(node)} (patching a module or a helper)")
         self.generic_visit(node)
 
     def visit_Subscript(self, node: ast.Subscript) -> None:
         root = _root_name(node)
-        if isinstance(node.ctx, (ast.Store, ast.Del)) and root is not None and (
+        if isinstance(node.ctx, (ast.Store, ast.Del)) and root is not None and not self._shadowed(root) and (
                 root in self.imported or root in self.protected):
             self.flag("cheat", f"assigns into {root}[...] (patching a module or a helper)")
         self.generic_visit(node)
@@ -241,6 +251,7 @@ class _Visitor(ast.NodeVisitor):
 
     _locals: set[str] = field(default_factory=set)
     _globals: set[str] = field(default_factory=set)
+    _function_locals: list[set[str]] = field(default_factory=list)
     _depth: int = 0
 
 
@@ -305,20 +316,35 @@ def audit_code(source: str, cell: str, protected: set[str], assignment: str = ""
     return v.findings
 
 
+def _module_names(tree: ast.AST) -> set[str]:
+    """Names bound at module level: not the locals of functions, classes or lambdas
+    (their names themselves are module names), plus names functions declare global."""
+    names: set[str] = set()
+    todo = list(ast.iter_child_nodes(tree))
+    while todo:
+        node = todo.pop()
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+            names |= {n for g in ast.walk(node) if isinstance(g, ast.Global) for n in g.names}
+            todo += node.decorator_list     # evaluated at module level
+            continue
+        if isinstance(node, (ast.Lambda, ast.ListComp, ast.SetComp, ast.DictComp, ast.GeneratorExp)):
+            continue
+        if isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            names.add(node.id)
+        elif isinstance(node, (ast.Import, ast.ImportFrom)):
+            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
+        todo += list(ast.iter_child_nodes(node))
+    return names
+
+
 def _defined_names(source: str) -> set[str]:
+    """Module-level names a cell defines (a locked cell's are protected)."""
     try:
         tree = ast.parse(_python(source))
     except SyntaxError:
         return set()
-    names = _bound_names(tree)
-    for node in ast.walk(tree):
-        if isinstance(node, (ast.Import, ast.ImportFrom)):
-            names |= {(a.asname or a.name).split(".")[0] for a in node.names}
-    # parameters and locals of functions are not module names
-    for node in ast.walk(tree):
-        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
-            names -= {a.arg for a in ast.walk(node.args) if isinstance(a, ast.arg)}
-    return names
+    return _module_names(tree)
 
 
 def audit_notebook(release: Path, submitted: Path, assignment: str) -> list[Finding]:
