@@ -145,3 +145,7 @@ def test_every_lecture_but_the_index_links_to_an_exercise():
     text = "".join("".join(c["source"]) for c in index["cells"])
     for p in NOTEBOOKS[1:]:
         assert f"({p.name})" in text, f"the index does not link to {p.name}"
+    for folder in sorted((REPO / "exercises").glob("ps*")):
+        assert f"(../exercises/{folder.name}/{folder.name}.ipynb)" in text, \
+            f"the index does not link to the exercise {folder.name}"
+    assert "coming soon" not in text
