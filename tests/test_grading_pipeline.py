@@ -116,8 +116,11 @@ def _build(assignment: str):
     return build
 
 
-#: every assignment in solutions/ (ps4/ps5 join when their folders exist)
-ASSIGNMENTS = [a for a in (PS1, PS2, PS3, PS4, PS5, PS6) if (REPO / "solutions" / a).is_dir()]
+ASSIGNMENTS = [PS1, PS2, PS3, PS4, PS5, PS6]
+
+
+def test_every_assignment_is_graded_here():
+    assert sorted(p.name for p in (REPO / "solutions").glob("ps*")) == ASSIGNMENTS
 
 
 def _batch(request, assignment) -> tuple[Path, dict]:
@@ -176,8 +179,7 @@ def test_solution_full_marks_blank_zero(request, assignment, capsys):
     assert blank["status"] == "graded" and blank["score"] == 0, blank["cells"]
 
 
-@pytest.mark.parametrize("mutant", [m for m in MUTANTS if m.assignment in ASSIGNMENTS],
-                         ids=[m.name for m in MUTANTS if m.assignment in ASSIGNMENTS])
+@pytest.mark.parametrize("mutant", MUTANTS, ids=[m.name for m in MUTANTS])
 def test_mutant_loses_points_where_it_is_tested(request, mutant):
     _, results = _batch(request, mutant.assignment)
     group = _group_of(mutant)
