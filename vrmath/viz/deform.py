@@ -82,6 +82,8 @@ class SkinningScene(Scene):
         self._skinning, self._meshes = skinning, meshes
         self.arm = skinning.two_bone_arm(n_around=n_around, n_along=n_along)
         arm = self.arm
+        # the rig is checked and laid out once; a frame only checks the two bone matrices
+        self._skin = skinning.Skin(arm.vertices, arm.weights, normals=arm.normals)
         self.rest_volume = float(meshes.mesh_volume(arm.vertices, arm.faces))
         self.add_control("bend", slider("elbow bend about Z (deg)", 60.0, -150, 150, 1))
         self.add_control("twist", slider("forearm twist about X (deg)", 0.0, -180, 180, 1))
@@ -112,9 +114,12 @@ class SkinningScene(Scene):
 
     def skin(self, method: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Skinned ``(positions, normals)`` by ``"lbs"`` or ``"dqs"``."""
-        f = {"lbs": self._skinning.linear_blend_skinning,
-             "dqs": self._skinning.dual_quaternion_skinning}[method]
-        return f(self.arm.vertices, self.arm.weights, self.transforms(), normals=self.arm.normals)
+        return self._skin_with(method, self.transforms())
+
+    def _skin_with(self, method: str, T: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if method not in self.METHODS:
+            raise ValueError(f"method must be one of {self.METHODS}, got {method!r}")
+        return self._skin.lbs(T) if method == "lbs" else self._skin.dqs(T)
 
     def elbow_radius(self, method: str) -> float:
         """Mean distance of the elbow ring's vertices from their centre (rest: the radius)."""
@@ -127,8 +132,9 @@ class SkinningScene(Scene):
         return float(self._meshes.mesh_volume(p, self.arm.faces)) / self.rest_volume
 
     def apply(self) -> None:
+        T = self.transforms()
         for m in self.METHODS:
-            p, n = self.skin(m)
+            p, n = self._skin_with(m, T)
             self.update(m, p, n)
             self.set_readout(f"info_{m}", f"elbow radius {100 * self.elbow_radius(m) / self.arm.radius:.0f}%"
                              f" of rest, volume {100 * self.volume_ratio(m):.1f}%")
@@ -169,6 +175,9 @@ class BlendShapeScene(Scene):
         self.face, self.source = face, source or "given"
         self._morphing, self._vn = morphing, meshes.vertex_normals
         self.deltas = np.ascontiguousarray(face.targets - face.neutral)
+        # A target moves a small part of the face (jawOpen about a fifth of the ICT head):
+        # the sparse deltas blend a frame in 0.2-0.5 ms; the dense product took 7 ms in a scene here.
+        self._sparse = morphing.blend_shape_deltas(face.neutral, face.targets, sparse=True)
         for k, name in enumerate(face.names):
             self.add_control(name, slider(f"{name}", 0.0, -1.0, 1.5, 0.05))
         import ipywidgets as w
@@ -202,7 +211,7 @@ class BlendShapeScene(Scene):
 
     def apply(self) -> None:
         w = self.weights()
-        p = self._morphing.blend_shapes(self.face.neutral, self.deltas, w, deltas=True)
+        p = self._morphing.blend_shapes(self.face.neutral, self._sparse, w)
         self.update("face", p, self._vn(p, self.face.faces))
         show = bool(self.widgets["arrows"].value)
         self.actors["arrows"].SetVisibility(show)
