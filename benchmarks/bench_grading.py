@@ -1,9 +1,12 @@
 """Autograding a class: notebooks per second for 50 submissions of ps1_quaternions.
 
-Measured in the same run: plain nbgrader autograde (no sandbox, one process) as the
-peer, and ``vrmath-grade``'s pipeline in the bubblewrap sandbox with 1 and 2 grading
-processes.  Submissions are the solution and the mutants of the test catalogue, so the
-notebooks run their real tests.  Prints notebooks/second and the ratio to the peer.
+Measured in the same run: plain nbgrader autograde (no sandbox, one process, one batch)
+as the peer, and ``vrmath-grade``'s pipeline (audit, sandboxed autograde, penalties; no
+feedback, which the peer does not do either) with 1 and 2 grading processes, each with
+its kernels started ahead of need (the default) and, for comparison, without.
+Submissions are the solution and the mutants of the test catalogue, so the notebooks run
+their real tests.  Prints notebooks/second, the ratio to the peer and the machine's load
+(other work on a 2-core machine shows in every row, the ratio is what compares).
 
     python benchmarks/bench_grading.py [--quick] [--n 50]
 """
@@ -11,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import shutil
 import sys
 import tempfile
@@ -46,6 +50,7 @@ def main() -> int:
     a = ap.parse_args()
     n = 3 if a.quick else a.n
     warnings.filterwarnings("ignore")
+    load = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory(prefix="bench-grading-") as tmp:
         grading = Path(tmp) / "grading"
         grading.mkdir()
@@ -61,21 +66,27 @@ def main() -> int:
         plain = time.perf_counter() - t
         assert out["success"], out.get("error")
         rows.append(("nbgrader autograde, one batch (peer)", plain))
+        load.append(os.getloadavg()[0])
 
-        for jobs in (1, 2):
+        variants = [(1, 1), (2, 1), (1, 0), (2, 0)] if not a.quick else [(1, 1), (2, 1)]
+        for jobs, prestart in variants:
             shutil.rmtree(grading / "autograded", ignore_errors=True)
             t = time.perf_counter()
             res = grade_assignment(PS1, root=REPO, students=students, overrides=cfg, progress=False,
-                                   feedback=False, jobs=jobs)
-            rows.append((f"vrmath-grade, sandbox, {jobs} process(es)", time.perf_counter() - t))
+                                   feedback=False, jobs=jobs, prestart=prestart)
+            ahead = "kernels started ahead" if prestart else "kernel started per notebook"
+            rows.append((f"vrmath-grade, sandbox, {jobs} process(es), {ahead}", time.perf_counter() - t))
+            load.append(os.getloadavg()[0])
             bad = [r.student for r in res if r.status != "graded"]
             assert not bad, bad
             sol = [r for r in res if r.student == "student000"][0]
             assert sol.score == sol.max_score, sol.cells
     print(f"{n} submissions of {PS1}")
-    print(f"{'pipeline':44s} {'seconds':>8s} {'nb/s':>6s} {'vs peer':>8s}")
+    print(f"{'pipeline':64s} {'seconds':>8s} {'nb/s':>6s} {'vs peer':>8s}")
     for name, sec in rows:
-        print(f"{name:44s} {sec:8.1f} {n / sec:6.2f} {plain / sec:8.2f}")
+        print(f"{name:64s} {sec:8.1f} {n / sec:6.2f} {plain / sec:8.2f}")
+    print(f"1-minute load average of the machine (2 cores) during the runs: "
+          f"{min(load):.2f} to {max(load):.2f}")
     return 0
 
 

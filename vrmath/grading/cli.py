@@ -5,7 +5,9 @@ For every submission in ``$VRMATH_GRADING_DIR/submitted/*/ASSIGNMENT``:
 1. a static audit against the release (:mod:`vrmath.grading.audit`);
 2. the student's previous grades are removed from the gradebook (a failed run must
    never leave an older score standing), then ``nbgrader autograde`` runs in the
-   bubblewrap sandbox (:mod:`vrmath.grading.sandbox`);
+   bubblewrap sandbox (:mod:`vrmath.grading.sandbox`), each notebook in a kernel of its
+   own that was started while the notebook before it was graded (``--prestart``), in one
+   or more grading processes (``--jobs``);
 3. audit findings are applied: ``"function"`` zeroes the test cells of that answer,
    ``"cheat"`` the whole notebook;
 4. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed).
@@ -23,6 +25,7 @@ import logging
 import os
 import sys
 import tempfile
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -31,7 +34,7 @@ from traitlets.config import Config
 
 from .assignments import withheld_for
 from .audit import Finding, audit_submission
-from .pipeline import course_root, gradebook, nbgrader_api
+from .pipeline import course_root, gradebook, nbgrader_api, nbgrader_speedups
 
 __all__ = ["Result", "grade_assignment", "main", "sandbox_config"]
 
@@ -61,7 +64,7 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
     from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern,
                                         LimitOutput, SaveAutoGrades)
 
-    from .sandbox import SandboxExecute, warm_numba_cache, withheld_vrmath
+    from .sandbox import SandboxExecute, kept_numba_cache, preload_modules, withheld_vrmath
     c = Config()
     c.Autograde.autograde_preprocessors = [
         SandboxExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
@@ -69,12 +72,15 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
     assignment = release.name
     c.SandboxKernelManager.run_dir = str(run_dir)
     c.SandboxKernelManager.vrmath_dir = str(withheld_vrmath(run_dir / "vrmath", withheld_for(assignment)))
-    c.SandboxKernelManager.numba_warm = str(warm_numba_cache(run_dir / "numba-warm"))
+    c.SandboxKernelManager.numba_warm = str(kept_numba_cache())
     data = os.environ.get("VRMATH_DATA") or str(root.parent / "shared" / "data")
     c.SandboxKernelManager.data_dir = str(Path(data).resolve()) if Path(data).is_dir() else ""
     c.SandboxKernelManager.allowed_files = sorted(
         p.relative_to(release).as_posix() for p in release.rglob("*")
         if p.is_file() and p.suffix != ".ipynb")
+    # the release's own copies, not the student's (nor files a student left out)
+    c.SandboxKernelManager.files_dir = str(release)
+    c.SandboxKernelManager.preload = preload_modules(release)
     if timeout:
         c.Execute.timeout = timeout
     return c
@@ -86,19 +92,18 @@ def _submissions(api: Any, assignment: str) -> list[str]:
     return sorted(p.parent.name for p in base.glob(f"*/{assignment}") if p.is_dir())
 
 
-def _apply_findings(api: Any, assignment: str, student: str, findings: list[Finding]) -> None:
+def _apply_findings(gb: Any, assignment: str, student: str, findings: list[Finding]) -> None:
     cheat = any(f.severity == "cheat" for f in findings)
     zero_cells = {f"test_{f.cell}" for f in findings if f.severity == "function"}
     if not (cheat or zero_cells):
         return
-    with gradebook(api) as gb:
-        sub = gb.find_submission(assignment, student)
-        for nb in sub.notebooks:
-            for g in nb.grades:
-                if cheat or g.name in zero_cells:
-                    g.auto_score = 0.0
-                    g.manual_score = None
-        gb.db.commit()
+    sub = gb.find_submission(assignment, student)
+    for nb in sub.notebooks:
+        for g in nb.grades:
+            if cheat or g.name in zero_cells:
+                g.auto_score = 0.0
+                g.manual_score = None
+    gb.db.commit()
 
 
 def _autograde(api: Any, assignment: str, student: str) -> tuple[str, str]:
@@ -110,48 +115,74 @@ def _autograde(api: Any, assignment: str, student: str) -> tuple[str, str]:
     return "failed", "\n".join(log[-12:]) + "\n" + (out.get("error") or "")[-1500:]
 
 
-def _autograde_one(root: str, cfg: Config, assignment: str, student: str) -> tuple[str, str]:
-    """:func:`_autograde` in a worker process (its own nbgrader, same gradebook)."""
+#: the grading process's nbgrader and kernel pool (set by :func:`_worker_init`)
+_WORKER: dict[str, Any] = {}
+
+
+def _kernel_pool(api: Any, release: Path, size: int, budget: Any) -> Any:
+    """Kernels started ahead of need for the notebooks of ``release`` (sandbox only)."""
+    from .sandbox import KernelPool
+    nbs = sorted(release.glob("*.ipynb"))
+    name = "python3"
+    if nbs:
+        name = json.loads(nbs[0].read_text()).get("metadata", {}).get("kernelspec", {}).get("name", name)
+    # a fixed folder: the submission's is not known when the kernel starts
+    return KernelPool(api.config, cwd=f"/home/student/{release.name}", kernel_name=name,
+                      size=size, budget=budget)
+
+
+def _worker_init(root: str, cfg: Config, release: str, prestart: int, budget: Any) -> None:
+    """Set up a grading process once: its nbgrader and its pool of sandboxed kernels."""
     import warnings
 
     from sqlalchemy.exc import SAWarning
+
+    from .sandbox import LaunchBudget
     warnings.filterwarnings("ignore", category=SAWarning)
     api = nbgrader_api(Path(root), cfg)
     api.log.setLevel(logging.WARNING)
-    return _autograde(api, assignment, student)
+    _WORKER["api"] = api
+    nbgrader_speedups().__enter__()          # for the life of this grading process
+    if prestart:
+        pool = _kernel_pool(api, Path(release), prestart, LaunchBudget(shared=budget))
+        pool.fill()
+        _WORKER["pool"] = pool.activate()
 
 
-def _zero(api: Any, assignment: str, student: str) -> None:
+def _autograde_one(assignment: str, student: str) -> tuple[str, str]:
+    """:func:`_autograde` in a worker process (its own nbgrader, same gradebook)."""
+    return _autograde(_WORKER["api"], assignment, student)
+
+
+def _zero(gb: Any, assignment: str, student: str) -> None:
     """A failed submission scores 0: nothing it half-wrote, nor an old grade, may count."""
     from nbgrader.api import MissingEntry
-    with gradebook(api) as gb:
-        try:
-            sub = gb.find_submission(assignment, student)
-        except MissingEntry:
-            return
-        for nb in sub.notebooks:
-            for g in nb.grades:
-                g.auto_score = 0.0
-                g.manual_score = None
-        gb.db.commit()
+    try:
+        sub = gb.find_submission(assignment, student)
+    except MissingEntry:
+        return
+    for nb in sub.notebooks:
+        for g in nb.grades:
+            g.auto_score = 0.0
+            g.manual_score = None
+    gb.db.commit()
 
 
-def _read_back(api: Any, assignment: str, res: Result) -> None:
+def _read_back(gb: Any, assignment: str, res: Result) -> None:
     from nbgrader.api import MissingEntry
-    with gradebook(api) as gb:
-        try:
-            sub = gb.find_submission(assignment, res.student)
-        except MissingEntry:
-            return
-        res.score, res.max_score = float(sub.score), float(sub.max_score)
-        res.cells = {g.name: float(g.score) for nb in sub.notebooks for g in nb.grades}
+    try:
+        sub = gb.find_submission(assignment, res.student)
+    except MissingEntry:
+        return
+    res.score, res.max_score = float(sub.score), float(sub.max_score)
+    res.cells = {g.name: float(g.score) for nb in sub.notebooks for g in nb.grades}
 
 
 def grade_assignment(assignment: str, *, root: Path | None = None, students: Sequence[str] | None = None,
                      sandbox: bool = True, timeout: int | None = None,
                      feedback: bool | Sequence[str] = True,
                      progress: bool = True, overrides: Config | None = None,
-                     penalties: bool = True, jobs: int = 1) -> list[Result]:
+                     penalties: bool = True, jobs: int = 1, prestart: int = 1) -> list[Result]:
     """Audit, autograde and return feedback for every (or the given) submission.
 
     Parameters
@@ -178,6 +209,10 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
     jobs : int
         Submissions autograded at the same time (one process each, sharing the
         gradebook); 2 suits a 2-core machine.
+    prestart : int
+        Sandboxed kernels each grading process keeps starting ahead of need
+        (:class:`vrmath.grading.sandbox.KernelPool`; each grades one notebook and is
+        then killed); 0 starts each kernel when its notebook comes up.
 
     Returns
     -------
@@ -218,35 +253,56 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
         names = list(students) if students else _submissions(api, assignment)
         sub_root = Path(api.coursedir.format_path(api.coursedir.submitted_directory, ".", "."))
         results = [Result(st) for st in names]
-        for res in results:
-            res.findings = audit_submission(release, sub_root / res.student / assignment, assignment)
-            with gradebook(api) as gb:
-                try:
-                    gb.remove_submission(assignment, res.student)
-                except MissingEntry:
-                    pass
+        n_notebooks = len(names) * max(1, len(list(release.glob("*.ipynb"))))
+        prestart = prestart if sandbox and names else 0
         bar = tqdm(total=len(names), desc=f"grading {assignment}", unit="nb", disable=not progress,
                    file=sys.stderr)
-        if jobs > 1 and len(names) > 1:
-            import multiprocessing as mp
-            from concurrent.futures import ProcessPoolExecutor, as_completed
-            with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as pool:
-                futures = {pool.submit(_autograde_one, str(root), cfg, assignment, r.student): r
-                           for r in results}
+        with ExitStack() as stack:
+            stack.enter_context(nbgrader_speedups())
+            workers = None
+            if jobs > 1 and len(names) > 1:
+                import multiprocessing as mp
+                from concurrent.futures import ProcessPoolExecutor
+                ctx = mp.get_context("spawn")
+                budget = ctx.Value("i", n_notebooks if prestart else 0)
+                workers = stack.enter_context(ProcessPoolExecutor(
+                    min(jobs, len(names)), mp_context=ctx, initializer=_worker_init,
+                    initargs=(str(root), cfg, str(release), prestart, budget)))
+            elif prestart:
+                from .sandbox import LaunchBudget
+                # kernels boot while the submissions are audited, and later each while
+                # the notebook before it is graded
+                stack.enter_context(_kernel_pool(api, release, prestart, LaunchBudget(n_notebooks)))
+            futures = {}
+            with gradebook(api) as gb:
+                for res in results:
+                    res.findings = audit_submission(release, sub_root / res.student / assignment, assignment)
+                    try:       # no old grade may outlive a run that fails
+                        gb.remove_submission(assignment, res.student)
+                    except MissingEntry:
+                        pass
+                    if workers is not None:   # graded while the next ones are audited
+                        futures[workers.submit(_autograde_one, assignment, res.student)] = res
+            if workers is not None:
+                from concurrent.futures import as_completed
                 for fut in as_completed(futures):
-                    futures[fut].status, futures[fut].error = fut.result()
+                    try:
+                        futures[fut].status, futures[fut].error = fut.result()
+                    except Exception as e:   # a grading process died: that student fails
+                        futures[fut].status, futures[fut].error = "failed", repr(e)
                     bar.update()
-        else:
-            for res in results:
-                res.status, res.error = _autograde(api, assignment, res.student)
-                bar.update()
+            else:
+                for res in results:
+                    res.status, res.error = _autograde(api, assignment, res.student)
+                    bar.update()
         bar.close()
-        for res in results:
-            if res.status != "graded":
-                _zero(api, assignment, res.student)
-            elif penalties:
-                _apply_findings(api, assignment, res.student, res.findings)
-            _read_back(api, assignment, res)
+        with gradebook(api) as gb:
+            for res in results:
+                if res.status != "graded":
+                    _zero(gb, assignment, res.student)
+                elif penalties:
+                    _apply_findings(gb, assignment, res.student, res.findings)
+                _read_back(gb, assignment, res)
         if feedback:
             wanted = results if feedback is True else [r for r in results if r.student in set(feedback)]
             for res in tqdm(wanted, desc="feedback", unit="nb", disable=not progress, file=sys.stderr):
@@ -298,11 +354,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-feedback", action="store_true", help="skip generate_feedback")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--jobs", type=int, default=1, help="submissions graded at once (default 1)")
+    p.add_argument("--prestart", type=int, default=1,
+                   help="sandboxed kernels each grading process starts ahead of need (default 1; "
+                        "0: each kernel starts when its notebook comes up)")
     a = p.parse_args(argv)
     root = course_root()
     results = grade_assignment(a.assignment, root=root, students=a.students, sandbox=not a.no_sandbox,
                                timeout=a.timeout, feedback=not a.no_feedback, progress=not a.quiet,
-                               jobs=a.jobs)
+                               jobs=a.jobs, prestart=a.prestart)
     print(summary_table(results))
     out = _write_reports(root, a.assignment, results)
     failed = [r for r in results if r.status != "graded"]

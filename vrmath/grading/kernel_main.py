@@ -3,9 +3,17 @@
 Sets resource limits before any student code runs (a huge allocation then fails with a
 ``MemoryError`` in its own cell instead of taking the machine down), seeds numba's cache
 from a read-only warm copy so no cell compiles or warns, and starts ipykernel.
+
+Modules named in ``VRMATH_SANDBOX_PRELOAD`` (comma separated: those the release's locked
+set-up cell imports, such as numpy, scipy and the withheld vrmath) are imported after the
+kernel is initialised and before it answers its first request.  A kernel started ahead of
+need (:class:`vrmath.grading.sandbox.KernelPool`) thus pays for them while the previous
+notebook is graded.  Only ``sys.modules`` changes: the notebook's namespace stays empty
+and its own import statements still run.
 """
 from __future__ import annotations
 
+import importlib
 import os
 import resource
 import shutil
@@ -18,6 +26,18 @@ def _limit(which: int, value: int) -> None:
     resource.setrlimit(which, (value, value))
 
 
+def preload(names: str) -> list[str]:
+    """Import the comma-separated modules ``names``; return those that failed (a module
+    that cannot be imported here fails again, visibly, in the notebook's own cell)."""
+    failed = []
+    for name in filter(None, (n.strip() for n in names.split(","))):
+        try:
+            importlib.import_module(name)
+        except Exception:  # noqa: BLE001 - any failure is the notebook's to report
+            failed.append(name)
+    return failed
+
+
 def main() -> None:
     mem = int(os.environ.pop("VRMATH_SANDBOX_MEMORY", str(3 * 2**30)))
     _limit(resource.RLIMIT_AS, mem)
@@ -27,9 +47,15 @@ def main() -> None:
     cache = os.environ.get("NUMBA_CACHE_DIR", "")
     if warm and cache and os.path.isdir(warm):
         shutil.copytree(warm, cache, dirs_exist_ok=True)
-    from ipykernel.kernelapp import launch_new_instance
+    modules = os.environ.pop("VRMATH_SANDBOX_PRELOAD", "")
+    from ipykernel.kernelapp import IPKernelApp
     sys.argv[0] = "ipykernel_launcher"
-    launch_new_instance()
+    app = IPKernelApp.instance()
+    app.initialize()
+    # after initialize, so that imports see the kernel's environment (matplotlib's
+    # inline backend, for one) exactly as the notebook's own imports would
+    preload(modules)
+    app.start()
 
 
 if __name__ == "__main__":

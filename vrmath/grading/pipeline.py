@@ -13,7 +13,7 @@ from typing import Any
 from traitlets.config import Config
 from traitlets.config.loader import PyFileConfigLoader
 
-__all__ = ["course_root", "load_config", "nbgrader_api", "gradebook", "scores"]
+__all__ = ["course_root", "load_config", "nbgrader_api", "gradebook", "scores", "nbgrader_speedups"]
 
 
 def course_root(start: str | os.PathLike[str] | None = None) -> Path:
@@ -68,3 +68,57 @@ def scores(api: Any, assignment: str) -> dict[str, dict[str, float]]:
                     cells[g.name] = float(g.score)
             out[sub.student_id] = cells
     return out
+
+
+class _SchemaCheckedOnce:
+    """Stands in for the ``jsonschema`` module inside nbgrader's cell-metadata validator.
+
+    nbgrader calls ``jsonschema.validate(metadata, schema)`` for every cell, twice per
+    autograded notebook, and ``jsonschema.validate`` first checks the schema itself
+    against the JSON-Schema meta-schema: about 0.3 s of CPU per notebook.  Here each
+    schema is checked once and its validator kept; the metadata is validated and the
+    same best-matching error raised as ``jsonschema.validate`` would.
+    """
+
+    def __init__(self, module: Any) -> None:
+        self._module = module
+        self._validators: dict[str, Any] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._module, name)
+
+    def validate(self, instance: Any, schema: Any, *args: Any, **kwargs: Any) -> None:
+        if args or kwargs:
+            return self._module.validate(instance, schema, *args, **kwargs)
+        import json
+
+        from jsonschema.exceptions import best_match
+        from jsonschema.validators import validator_for
+        key = json.dumps(schema, sort_keys=True)
+        validator = self._validators.get(key)
+        if validator is None:
+            cls = validator_for(schema)
+            cls.check_schema(schema)
+            validator = self._validators[key] = cls(schema)
+        error = best_match(validator.iter_errors(instance))
+        if error is not None:
+            raise error
+
+
+def nbgrader_speedups() -> Any:
+    """A context manager under which nbgrader, in this process, checks its cell-metadata
+    schema once instead of once per cell (:class:`_SchemaCheckedOnce`); every verdict
+    stays the same.  The grading command grades under it; plain ``nbgrader`` does not."""
+    from contextlib import contextmanager
+
+    @contextmanager
+    def speedups() -> Any:
+        from nbgrader.nbgraderformat import common
+        original = common.jsonschema
+        if not isinstance(original, _SchemaCheckedOnce):
+            common.jsonschema = _SchemaCheckedOnce(original)
+        try:
+            yield
+        finally:
+            common.jsonschema = original
+    return speedups()

@@ -8,8 +8,9 @@ kernel under ``bwrap`` with
 * no network (its own network namespace; the kernel talks to nbgrader over Unix
   sockets in a private folder, ``transport="ipc"``);
 * an empty, writable working folder in memory holding only the data files of the
-  release: not the notebook (whose hidden tests are on disk), not the student's stray
-  files (``numpy.py``), not the gradebook, the solutions or other students;
+  release (the release's own copies when ``files_dir`` names it): not the notebook
+  (whose hidden tests are on disk), not the student's stray files (``numpy.py``), not
+  the gradebook, the solutions or other students;
 * a ``vrmath`` whose graded functions are withheld (:func:`withheld_vrmath`);
 * resource limits (memory, file size), ``JPY_PARENT_PID`` unset, interrupts sent as
   messages (a signal to ``bwrap`` would not reach the kernel).
@@ -17,31 +18,43 @@ kernel under ``bwrap`` with
 :class:`SandboxExecute` is nbgrader's ``Execute`` with that kernel manager and with
 recovery from a cell that ignores interrupts: the kernel is restarted, the cells before
 it are replayed, and only that cell scores 0 (instead of the whole notebook failing and
-an older score surviving in the gradebook).
+an older score surviving in the gradebook).  A kernel is killed as soon as its notebook
+is done (it is never used again, so nothing is gained by a polite shutdown).
+
+Speed (a class of 50 on 2 cores): starting a kernel in the sandbox and importing what
+the set-up cell imports costs about a second, more than running the cells.  A
+:class:`KernelPool` starts each notebook's kernel while the previous notebook is graded,
+with the release's set-up imports already done (``preload``); every kernel still grades
+exactly one notebook and is then killed.
 """
 from __future__ import annotations
 
 import ast
 import asyncio
+import atexit
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import uuid
+from collections import deque
 from pathlib import Path
 from queue import Empty
-from typing import Any
+from typing import Any, Sequence
 
 from jupyter_client.manager import AsyncKernelManager
 from jupyter_core.utils import run_sync
+from nbclient.util import run_hook
 from nbgrader.preprocessors import Execute
 from traitlets import Float, Int, List, Unicode
 
 from .assignments import Withheld
 
-__all__ = ["SandboxKernelManager", "SandboxExecute", "withheld_vrmath", "bwrap_available",
-           "warm_numba_cache"]
+__all__ = ["SandboxKernelManager", "SandboxExecute", "KernelPool", "LaunchBudget", "active_pool",
+           "wait_until_ready", "withheld_vrmath", "bwrap_available", "warm_numba_cache",
+           "kept_numba_cache", "cache_root",
+           "preload_modules"]
 
 BWRAP = shutil.which("bwrap") or "/usr/bin/bwrap"
 _NOTICE = "# --- grading sandbox: withheld while this assignment is graded ---"
@@ -112,24 +125,100 @@ del _grading_k, _grading_name
     return dest
 
 
+_WARM_CODE = (
+    "import warnings, numpy as np, vrmath\n"
+    "warnings.simplefilter('ignore')\n"
+    "q = vrmath.quat_normalize(np.random.default_rng(0).normal(size=(8, 4)))\n"
+    "vrmath.quat_multiply(q, q); vrmath.quat_rotate(q, np.ones((8, 3)))\n"
+    "m = vrmath.quat_to_matrix(q); vrmath.quat_from_matrix(m)\n"
+    "vrmath.slerp(q, q[::-1], np.linspace(0, 1, 8)); vrmath.nlerp(q, q[::-1], 0.5)\n"
+    "e = vrmath.quat_to_euler(q, 'YXZ'); vrmath.euler_to_quat(e, 'YXZ')\n"
+)
+
+
 def warm_numba_cache(cache: Path) -> Path:
     """Fill a numba cache folder by calling each of vrmath's kernels once (in a subprocess).
 
     The sandbox copies it into its own writable cache, so no grading kernel compiles.
     """
     cache.mkdir(parents=True, exist_ok=True)
-    code = (
-        "import warnings, numpy as np, vrmath\n"
-        "warnings.simplefilter('ignore')\n"
-        "q = vrmath.quat_normalize(np.random.default_rng(0).normal(size=(8, 4)))\n"
-        "vrmath.quat_multiply(q, q); vrmath.quat_rotate(q, np.ones((8, 3)))\n"
-        "m = vrmath.quat_to_matrix(q); vrmath.quat_from_matrix(m)\n"
-        "vrmath.slerp(q, q[::-1], np.linspace(0, 1, 8)); vrmath.nlerp(q, q[::-1], 0.5)\n"
-        "e = vrmath.quat_to_euler(q, 'YXZ'); vrmath.euler_to_quat(e, 'YXZ')\n"
-    )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    subprocess.run([sys.executable, "-c", code], env=env, check=True, capture_output=True)
+    subprocess.run([sys.executable, "-c", _WARM_CODE], env=env, check=True, capture_output=True)
     return cache
+
+
+def cache_root() -> Path:
+    """Where the grading command keeps what it can reuse between runs:
+    ``$VRMATH_CACHE_DIR``, else ``$XDG_CACHE_HOME/vrmath``, else ``~/.cache/vrmath``."""
+    env = os.environ.get("VRMATH_CACHE_DIR")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vrmath"
+
+
+def kept_numba_cache(root: Path | None = None) -> Path:
+    """A warm numba cache (:func:`warm_numba_cache`) made once for this vrmath, numba,
+    numpy and Python and kept under ``root`` (default :func:`cache_root`).
+
+    Compiling vrmath's kernels costs a few seconds per class otherwise.  The folder is
+    named by a hash of ``_kernels.py`` (content, path and time stamp, which numba's own
+    index checks too), the versions and the warm-up code, so an edited kernel or an
+    upgrade gets a fresh one; it is built beside its final name and renamed into place,
+    so graders running at the same time never see half of it.
+    """
+    import hashlib
+    from importlib import metadata
+
+    import vrmath
+    src = Path(vrmath.__file__).resolve().parent / "_kernels.py"
+    st = src.stat()
+    parts = [src.read_bytes(), str(src).encode(), str(st.st_mtime_ns).encode(),
+             metadata.version("numba").encode(), metadata.version("numpy").encode(),
+             sys.version.encode(), _WARM_CODE.encode()]
+    key = hashlib.sha256(b"\0".join(parts)).hexdigest()[:20]
+    base = Path(root) if root else cache_root() / "numba-warm"
+    dest = base / key
+    if (dest / ".complete").is_file():
+        return dest
+    base.mkdir(parents=True, exist_ok=True)
+    tmp = base / f".{key}-{uuid.uuid4().hex[:8]}"
+    try:
+        warm_numba_cache(tmp)
+        (tmp / ".complete").write_text("")
+        try:
+            os.rename(tmp, dest)
+        except OSError:      # another grader finished first: theirs is as good
+            pass
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return dest
+
+def preload_modules(release: Path) -> list[str]:
+    """The modules the locked cells of the release's notebooks import at top level (the
+    set-up cell's numpy, scipy, vrmath, ...): what a grading kernel may import before
+    its notebook runs.  Students' cells are not looked at."""
+    import json
+    names: list[str] = []
+    for path in sorted(Path(release).rglob("*.ipynb")):
+        try:
+            cells = json.loads(path.read_text())["cells"]
+        except (OSError, ValueError, KeyError):
+            continue
+        for cell in cells:
+            meta = cell.get("metadata", {}).get("nbgrader", {})
+            if cell.get("cell_type") != "code" or not meta.get("locked") or meta.get("solution"):
+                continue
+            source = "".join(cell.get("source", ""))
+            try:
+                tree = ast.parse(source)
+            except SyntaxError:
+                continue
+            for node in tree.body:
+                if isinstance(node, ast.Import):
+                    names += [a.name for a in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module and not node.level:
+                    names.append(node.module)
+    return list(dict.fromkeys(names))
 
 
 class SandboxKernelManager(AsyncKernelManager):
@@ -140,6 +229,12 @@ class SandboxKernelManager(AsyncKernelManager):
     numba_warm = Unicode("", help="read-only warm numba cache").tag(config=True)
     data_dir = Unicode("", help="read-only real data (VRMATH_DATA)").tag(config=True)
     allowed_files = List(Unicode(), help="file names the kernel may see in its folder").tag(config=True)
+    files_dir = Unicode("", help="folder the allowed files are bound from (default: the kernel's "
+                                 "working folder; the grading command binds the release's)").tag(config=True)
+    sandbox_cwd = Unicode("", help="the kernel's working folder inside the sandbox (default: the "
+                                   "folder it is started in)").tag(config=True)
+    preload = List(Unicode(), help="modules imported before the kernel's first request "
+                                   "(those the release's locked cells import)").tag(config=True)
     memory = Int(3 * 2**30, help="address-space limit of the kernel (bytes)").tag(config=True)
 
     def _kernel_dir(self) -> Path:
@@ -181,9 +276,9 @@ class SandboxKernelManager(AsyncKernelManager):
         args += ["--bind", str(self._sandbox_dir), str(self._sandbox_dir),
                  "--tmpfs", cwd]
         for name in self.allowed_files:
-            path = os.path.join(cwd, name)
+            path = os.path.join(self.files_dir or cwd, name)
             if os.path.isfile(path) and not os.path.islink(path):
-                args += ["--ro-bind", path, path]
+                args += ["--ro-bind", path, os.path.join(cwd, name)]
         env = {
             "HOME": "/tmp/home", "IPYTHONDIR": "/tmp/ipython", "MPLCONFIGDIR": "/tmp/mpl",
             "NUMBA_CACHE_DIR": "/tmp/numba-cache", "VRMATH_NUMBA_WARM": "/opt/numba-warm",
@@ -192,6 +287,8 @@ class SandboxKernelManager(AsyncKernelManager):
         }
         if self.data_dir:
             env["VRMATH_DATA"] = self.data_dir
+        if self.preload:
+            env["VRMATH_SANDBOX_PRELOAD"] = ",".join(self.preload)
         for k, v in env.items():
             args += ["--setenv", k, v]
         # jupyter_client's launcher adds JPY_PARENT_PID; inside the PID namespace that pid
@@ -207,6 +304,8 @@ class SandboxKernelManager(AsyncKernelManager):
         if self.kernel_spec is not None:
             self.kernel_spec.interrupt_mode = "message"
         cwd = str(kw.get("cwd") or os.getcwd())
+        if self.sandbox_cwd:        # bwrap itself starts in the kernel's private folder
+            cwd, kw["cwd"] = self.sandbox_cwd, str(self._sandbox_dir)
         env = dict(kw.get("env") or os.environ)
         for key in list(env):
             if key.startswith(("JPY_", "JUPYTER_", "NBGRADER_DB", "VRMATH_GRADING")) or key in ("PWD",):
@@ -224,6 +323,207 @@ class SandboxKernelManager(AsyncKernelManager):
             shutil.rmtree(self._sandbox_dir, ignore_errors=True)
 
 
+
+async def wait_until_ready(km: Any, kc: Any, timeout: float = 60.0) -> None:
+    """Wait until the kernel answers ``kernel_info`` on the shell channel and its IOPub
+    messages reach ``kc`` (so no output of the first cell is lost).
+
+    jupyter_client's ``wait_for_ready`` does the same and then listens to IOPub for a
+    further 0.2 s of silence; nbclient ignores messages that answer nothing it sent, so
+    the queue is only drained here, without waiting.
+    """
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout
+    while True:
+        kc.kernel_info()
+        try:
+            msg = await kc.shell_channel.get_msg(timeout=1)
+        except Empty:
+            msg = None
+        if msg is not None and msg["msg_type"] == "kernel_info_reply":
+            try:
+                await kc.iopub_channel.get_msg(timeout=0.5)
+                break
+            except Empty:
+                pass   # IOPub not subscribed yet: ask again
+        if not await km.is_alive():
+            raise RuntimeError("Kernel died before replying to kernel_info")
+        if loop.time() > deadline:
+            raise RuntimeError(f"Kernel didn't respond in {timeout:g} seconds")
+    while True:
+        try:
+            await kc.iopub_channel.get_msg(timeout=0)
+        except Empty:
+            break
+
+
+class LaunchBudget:
+    """How many more kernels a :class:`KernelPool` may start ahead of need: one per
+    notebook still to grade, shared by the grading processes (a ``multiprocessing.Value``
+    or, in one process, a plain counter), so that no kernel boots for nobody at the end."""
+
+    def __init__(self, count: int | None = None, shared: Any = None) -> None:
+        self._shared = shared
+        self._count = count
+
+    def claim(self) -> bool:
+        """Take one launch from the budget; False when it is spent."""
+        if self._shared is not None:
+            with self._shared.get_lock():
+                if self._shared.value <= 0:
+                    return False
+                self._shared.value -= 1
+                return True
+        if self._count is None:
+            return True
+        if self._count <= 0:
+            return False
+        self._count -= 1
+        return True
+
+
+class KernelPool:
+    """Sandboxed kernels started ahead of need; each grades exactly one notebook.
+
+    :meth:`take` hands out the oldest kernel that was started (it has booted, imported
+    its preloaded modules and connected meanwhile) and at once starts its replacement, so
+    the next kernel boots while this notebook is graded.  :meth:`discard` kills a used
+    kernel; a kernel is never handed out twice, so nothing one student's code did to its
+    kernel (or to its sandbox's ``/tmp`` and working folder) reaches another student.
+    Every kernel still waiting is killed by :meth:`close` (also on leaving a ``with``
+    block, on errors, and at interpreter exit); bubblewrap's ``--die-with-parent`` kills
+    them if this process dies.
+
+    Kernels run in a fixed working folder ``cwd`` (the submission's folder is not known
+    when they start); ``SandboxKernelManager.files_dir`` says where the allowed data files
+    come from.  While the pool is :meth:`active`, :class:`SandboxExecute` takes its
+    kernels from it.
+
+    Parameters
+    ----------
+    config : traitlets Config
+        The configuration (``SandboxKernelManager.*``) the kernels are started with.
+    cwd : str
+        The kernels' working folder inside the sandbox.
+    kernel_name : str
+        Kernel spec of the notebooks this pool serves (others get a kernel of their own).
+    size : int
+        Kernels kept starting ahead of need.
+    budget : LaunchBudget, optional
+        Limit on the kernels started ahead of need (default: none).
+    """
+
+    def __init__(self, config: Any, cwd: str, kernel_name: str = "python3", size: int = 1,
+                 budget: LaunchBudget | None = None,
+                 extra_arguments: Sequence[str] = ("--HistoryManager.hist_file=:memory:",)) -> None:
+        self.config = config
+        self.cwd = cwd
+        self.kernel_name = kernel_name
+        self.size = max(0, int(size))
+        self.budget = budget or LaunchBudget()
+        self.extra_arguments = list(extra_arguments)
+        self._waiting: deque[tuple[Any, Any]] = deque()
+        self._closed = False
+        self.launched = 0            #: kernels started
+        self.taken = 0               #: kernels handed out
+        self.discarded = 0           #: kernels killed after use (or unused, by close)
+        atexit.register(self.close)
+
+    # -- life cycle -------------------------------------------------------------------
+    def __enter__(self) -> "KernelPool":
+        self.fill()
+        return self.activate()
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def activate(self) -> "KernelPool":
+        """Make this the pool :class:`SandboxExecute` takes its kernels from."""
+        global _ACTIVE_POOL
+        _ACTIVE_POOL = self
+        return self
+
+    def close(self) -> None:
+        """Kill every kernel not handed out; the pool hands out nothing more."""
+        global _ACTIVE_POOL
+        if _ACTIVE_POOL is self:
+            _ACTIVE_POOL = None
+        self._closed = True
+        while self._waiting:
+            self._kill(*self._waiting.popleft())
+        atexit.unregister(self.close)
+
+    @property
+    def waiting(self) -> int:
+        """Kernels started and not yet handed out."""
+        return len(self._waiting)
+
+    def serves(self, kernel_name: str) -> bool:
+        return not self._closed and (not kernel_name or kernel_name == self.kernel_name)
+
+    # -- kernels ----------------------------------------------------------------------
+    def _launch(self) -> tuple[Any, Any]:
+        km = SandboxKernelManager(kernel_name=self.kernel_name, config=self.config,
+                                  sandbox_cwd=self.cwd)
+        run_sync(km.start_kernel)(extra_arguments=list(self.extra_arguments))
+        self.launched += 1
+        try:
+            kc = km.client()
+            kc.start_channels()
+            kc.kernel_info()      # queued: answered as soon as the kernel is up
+        except Exception:
+            run_sync(km.shutdown_kernel)(now=True)
+            raise
+        return km, kc
+
+    def fill(self) -> None:
+        """Start kernels until ``size`` are waiting (as far as the budget allows)."""
+        while not self._closed and len(self._waiting) < self.size and self.budget.claim():
+            self._waiting.append(self._launch())
+
+    def take(self, timeout: float = 60.0) -> tuple[Any, Any]:
+        """A started, ready kernel ``(manager, client)`` for one notebook."""
+        if self._closed:
+            raise RuntimeError("the kernel pool is closed")
+        for attempt in range(2):
+            km, kc = self._waiting.popleft() if self._waiting else self._launch()
+            self.fill()                       # the next one boots while this one grades
+            try:
+                run_sync(wait_until_ready)(km, kc, timeout)
+            except Exception:
+                self._kill(km, kc)
+                if attempt:
+                    raise
+                continue
+            self.taken += 1
+            return km, kc
+        raise AssertionError("unreachable")
+
+    def discard(self, km: Any, kc: Any) -> None:
+        """Kill a kernel after its notebook: it is never handed out again."""
+        self._kill(km, kc)
+
+    def _kill(self, km: Any, kc: Any) -> None:
+        try:
+            kc.stop_channels()
+        finally:
+            try:
+                if km.has_kernel:
+                    run_sync(km.shutdown_kernel)(now=True)
+                else:
+                    run_sync(km.cleanup_resources)()
+            finally:
+                self.discarded += 1
+
+
+_ACTIVE_POOL: KernelPool | None = None
+
+
+def active_pool() -> KernelPool | None:
+    """The :class:`KernelPool` grading kernels come from now, if any."""
+    return _ACTIVE_POOL
+
+
 class SandboxExecute(Execute):
     """nbgrader's Execute in a :class:`SandboxKernelManager`, surviving stuck cells."""
 
@@ -234,10 +534,46 @@ class SandboxExecute(Execute):
         super().__init__(*args, **kwargs)
         # a restarted kernel never sends the idle message of the cell it abandoned
         self.raise_on_iopub_timeout = False
+        # a grading kernel is thrown away after its notebook: kill it instead of waiting
+        # about half a second for it to shut down politely
+        self.shutdown_kernel = "immediate"
+        self._pooled_kc: Any = None
 
     def preprocess(self, nb: Any, resources: Any = None, km: Any = None) -> Any:
         self._replay: list[str] = []
-        return super().preprocess(nb, resources, km)
+        pool = active_pool()
+        name = self.kernel_name or nb.metadata.get("kernelspec", {}).get("name", "")
+        if km is not None or pool is None or not pool.serves(name):
+            return super().preprocess(nb, resources, km)
+        km, kc = pool.take(self.startup_timeout or 60)
+        self._pooled_kc = kc
+        try:
+            return super().preprocess(nb, resources, km)
+        finally:
+            self._pooled_kc = None
+            self.kc = None
+            pool.discard(km, kc)      # never used for a second notebook
+
+    async def async_start_new_kernel_client(self) -> Any:
+        """The pooled kernel's client (already connected and ready), or a new client
+        made ready without jupyter_client's trailing 0.2 s wait on IOPub."""
+        assert self.km is not None
+        if self._pooled_kc is not None:
+            self.kc = self._pooled_kc
+        else:
+            try:
+                self.kc = self.km.client()
+                self.kc.start_channels()
+                await wait_until_ready(self.km, self.kc, self.startup_timeout or 60)
+            except Exception as e:
+                self.log.error("Error occurred while starting new kernel client: %s", e)
+                await self._async_cleanup_kernel()
+                raise
+        self.kc.allow_stdin = False
+        await run_hook(self.on_notebook_start, notebook=self.nb)
+        return self.kc
+
+    start_new_kernel_client = run_sync(async_start_new_kernel_client)
 
     async def async_execute_cell(self, cell: Any, cell_index: int, execution_count: Any = None,
                                  store_history: bool = True) -> Any:

@@ -1,0 +1,293 @@
+"""The pool of pre-started sandboxed grading kernels (vrmath.grading.sandbox.KernelPool).
+
+* the pool's book-keeping (no kernel handed out twice, budget, close) on stand-in kernels;
+* real sandboxed kernels: each notebook gets a kernel of its own, which is killed after
+  it (nothing one notebook leaves in its kernel, ``/tmp`` or working folder reaches the
+  next); the pool kills its waiting kernels when the block around it fails; a kernel that
+  dies while waiting is replaced; preloaded modules are imported but the notebook's
+  namespace is empty; the data files come from the release, not the submission;
+* the kept numba cache is built once per key, and the preload list reads only the
+  release's locked cells.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import nbformat
+import pytest
+from traitlets.config import Config
+
+from vrmath.grading import sandbox
+from vrmath.grading.sandbox import (KernelPool, LaunchBudget, SandboxExecute, SandboxKernelManager,
+                                    active_pool, bwrap_available, kept_numba_cache, preload_modules)
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+# ---------------------------------------------------------------------------------------
+# book-keeping, on stand-in kernels (no bubblewrap)
+# ---------------------------------------------------------------------------------------
+class _FakeKM:
+    count = 0
+
+    def __init__(self) -> None:
+        _FakeKM.count += 1
+        self.n = _FakeKM.count
+        self.alive = True
+
+
+class _FakePool(KernelPool):
+    def __init__(self, *a, **kw) -> None:
+        super().__init__(Config(), cwd="/home/student/x", *a, **kw)
+        self.killed: list[_FakeKM] = []
+
+    def _launch(self):
+        self.launched += 1
+        km = _FakeKM()
+        return km, km
+
+    def _kill(self, km, kc) -> None:
+        km.alive = False
+        self.killed.append(km)
+        self.discarded += 1
+
+
+def _take(pool: KernelPool):
+    # readiness is checked on real kernels only
+    km, kc = pool._waiting.popleft() if pool._waiting else pool._launch()
+    pool.fill()
+    pool.taken += 1
+    return km, kc
+
+
+def test_pool_never_hands_out_a_kernel_twice(monkeypatch):
+    monkeypatch.setattr(sandbox, "run_sync", lambda f: (lambda *a, **k: None))
+    with _FakePool(size=2) as pool:
+        assert active_pool() is pool and pool.waiting == 2
+        seen = []
+        for _ in range(5):
+            km, kc = pool.take()
+            assert km.alive and all(km is not s for s in seen)
+            seen.append(km)
+            pool.discard(km, kc)
+            assert not km.alive
+        assert pool.waiting == 2                   # the next two are already starting
+    assert active_pool() is None
+    assert all(not km.alive for km in seen) and pool.waiting == 0
+    assert pool.launched == 7 and pool.discarded == 7
+    with pytest.raises(RuntimeError, match="closed"):
+        pool.take()
+
+
+def test_pool_closes_on_errors_and_kills_what_waits():
+    with pytest.raises(ZeroDivisionError):
+        with _FakePool(size=3) as pool:
+            km, kc = _take(pool)
+            1 / 0
+    assert active_pool() is None
+    assert len(pool.killed) == 3 and all(not k.alive for k in pool.killed)
+    assert km.alive            # handed out: its user (SandboxExecute) discards it
+
+
+def test_budget_limits_kernels_started_ahead():
+    with _FakePool(size=2, budget=LaunchBudget(3)) as pool:
+        for _ in range(3):
+            pool.discard(*_take(pool))
+        assert pool.launched == 3 and pool.waiting == 0
+        pool.discard(*_take(pool))                # a fourth notebook still gets a kernel
+        assert pool.launched == 4 and pool.waiting == 0
+
+
+def test_shared_budget_counts_across_processes():
+    import multiprocessing as mp
+    value = mp.get_context("spawn").Value("i", 2)
+    a, b = LaunchBudget(shared=value), LaunchBudget(shared=value)
+    assert a.claim() and b.claim() and not a.claim() and not b.claim()
+    assert value.value == 0
+
+
+# ---------------------------------------------------------------------------------------
+# what may run before the notebook, and the kept numba cache
+# ---------------------------------------------------------------------------------------
+def test_preload_reads_only_locked_cells(tmp_path):
+    nb = nbformat.v4.new_notebook()
+    locked = {"nbgrader": {"locked": True, "solution": False, "grade": False, "grade_id": "setup"}}
+    answer = {"nbgrader": {"locked": False, "solution": True, "grade": False, "grade_id": "a"}}
+    nb.cells = [nbformat.v4.new_code_cell("import numpy as np\nfrom vrmath.grading import checks\n"
+                                          "if False:\n    import matplotlib\n", metadata=locked),
+                nbformat.v4.new_code_cell("import os, json\nfrom . import x", metadata=answer),
+                nbformat.v4.new_code_cell("import sqlite3")]
+    nbformat.write(nb, tmp_path / "a.ipynb")
+    assert preload_modules(tmp_path) == ["numpy", "vrmath.grading"]
+    assert preload_modules(REPO / "exercises" / "ps1_quaternions")[:1] == ["numpy"]
+
+
+def test_numba_cache_is_built_once_per_key(tmp_path, monkeypatch):
+    calls = []
+
+    def fake_warm(cache: Path) -> Path:
+        calls.append(cache)
+        cache.mkdir(parents=True)
+        (cache / "index").write_text("warm")
+        return cache
+
+    monkeypatch.setattr(sandbox, "warm_numba_cache", fake_warm)
+    first = kept_numba_cache(tmp_path)
+    second = kept_numba_cache(tmp_path)
+    assert first == second and (first / "index").read_text() == "warm" and len(calls) == 1
+    assert [p.name for p in tmp_path.iterdir()] == [first.name]     # no half-built folder left
+
+
+def test_files_come_from_files_dir(tmp_path):
+    release = tmp_path / "release"
+    release.mkdir()
+    (release / "data.csv").write_text("1,2\n")
+    km = SandboxKernelManager(allowed_files=["data.csv"], files_dir=str(release))
+    km._sandbox_dir = tmp_path / "k"
+    args = km._bwrap(["python3", "-m", "ipykernel_launcher"], "/home/student/ps")
+    i = args.index(str(release / "data.csv"))
+    assert args[i - 1] == "--ro-bind" and args[i + 1] == "/home/student/ps/data.csv"
+
+
+# ---------------------------------------------------------------------------------------
+# real sandboxed kernels
+# ---------------------------------------------------------------------------------------
+@pytest.fixture
+def kernel_config(tmp_path) -> Config:
+    assert bwrap_available(), "bubblewrap cannot create a sandbox here"
+    c = Config()
+    c.SandboxKernelManager.run_dir = str(tmp_path / "run")
+    c.SandboxKernelManager.preload = ["numpy", "vrmath", "no_such_module_anywhere"]
+    c.SandboxExecute.timeout = 30
+    return c
+
+
+def _notebook(*sources: str) -> nbformat.NotebookNode:
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(s) for s in sources])
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    return nb
+
+
+def _run(config: Config, nb: nbformat.NotebookNode, path: Path) -> nbformat.NotebookNode:
+    path.mkdir(parents=True, exist_ok=True)
+    ep = SandboxExecute(config=config)
+    out, _ = ep.preprocess(nb, {"metadata": {"path": str(path)}})
+    return out
+
+
+def _text(nb: nbformat.NotebookNode) -> str:
+    return "".join(o.get("text", "") + "".join(o.get("traceback", [])) + str(o.get("data", ""))
+                   for c in nb.cells for o in c.get("outputs", []))
+
+
+LEAVE_TRACES = """
+import builtins, os, sys, uuid
+builtins.LEFT_BEHIND = uuid.uuid4().hex
+open('/tmp/left_behind', 'w').write('x'); open('left_behind', 'w').write('x')
+print('pid', os.getpid(), 'boot', open('/proc/self/stat').read().split()[21])
+"""
+LOOK_FOR_TRACES = """
+import builtins, os, sys
+print('traces:', hasattr(builtins, 'LEFT_BEHIND'), os.path.exists('/tmp/left_behind'),
+      os.path.exists('left_behind'))
+print('preloaded:', 'numpy' in sys.modules, 'vrmath' in sys.modules, 'np' in dir(), 'numpy' in dir())
+print('pid', os.getpid(), 'boot', open('/proc/self/stat').read().split()[21])
+"""
+
+
+def test_each_notebook_gets_a_fresh_kernel_that_is_killed_after(kernel_config, tmp_path):
+    with KernelPool(kernel_config, cwd="/home/student/pooltest", size=1) as pool:
+        kms = []
+        real_discard = pool.discard
+
+        def discard(km, kc):
+            kms.append(km)
+            real_discard(km, kc)
+            assert not km.has_kernel          # killed at once, not kept for later
+
+        pool.discard = discard
+        first = _text(_run(kernel_config, _notebook(LEAVE_TRACES), tmp_path / "a"))
+        second = _text(_run(kernel_config, _notebook(LOOK_FOR_TRACES), tmp_path / "b"))
+        assert pool.taken == 2 and len(kms) == 2 and kms[0] is not kms[1]
+        assert "traces: False False False" in second, second
+        assert "preloaded: True True False False" in second, second
+        assert first.split("boot")[1] != second.split("boot")[1]       # another process
+        assert pool.waiting == 1
+    assert active_pool() is None and pool.waiting == 0
+    assert not any((tmp_path / "run").iterdir())      # every sandbox folder removed
+
+
+def test_pool_is_torn_down_when_grading_fails(kernel_config, tmp_path):
+    with pytest.raises(KeyboardInterrupt):
+        with KernelPool(kernel_config, cwd="/home/student/pooltest", size=2) as pool:
+            waiting = [km for km, _ in pool._waiting]
+            pids = [km.provisioner.pid for km in waiting]
+            raise KeyboardInterrupt
+    assert active_pool() is None and pool.waiting == 0 and len(pids) == 2
+    for pid in pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+    assert not any((tmp_path / "run").iterdir())
+
+
+def test_a_kernel_that_died_waiting_is_replaced(kernel_config, tmp_path):
+    with KernelPool(kernel_config, cwd="/home/student/pooltest", size=1) as pool:
+        km, _ = pool._waiting[0]
+        os.kill(km.provisioner.pid, signal.SIGKILL)
+        out = _text(_run(kernel_config, _notebook("print(6 * 7)"), tmp_path / "a"))
+        assert "42" in out and pool.taken == 1 and pool.launched == 3
+
+
+def test_without_a_pool_each_kernel_starts_and_dies_with_its_notebook(kernel_config, tmp_path):
+    assert active_pool() is None
+    out = _text(_run(kernel_config, _notebook(LOOK_FOR_TRACES), tmp_path / "a"))
+    assert "traces: False False False" in out and "preloaded: True True False False" in out
+    assert not any((tmp_path / "run").iterdir())
+
+
+def test_pooled_kernel_sees_the_release_files_only(kernel_config, tmp_path):
+    release = tmp_path / "release"
+    release.mkdir()
+    (release / "data.json").write_text(json.dumps({"from": "release"}))
+    submission = tmp_path / "submission"
+    submission.mkdir()
+    (submission / "data.json").write_text(json.dumps({"from": "student"}))
+    (submission / "notes.txt").write_text("stray")
+    kernel_config.SandboxKernelManager.files_dir = str(release)
+    kernel_config.SandboxKernelManager.allowed_files = ["data.json"]
+    with KernelPool(kernel_config, cwd="/home/student/pooltest", size=1):
+        out = _text(_run(kernel_config, _notebook(
+            "import os, json\nprint(os.getcwd(), sorted(os.listdir('.')), json.load(open('data.json')))"),
+            submission))
+    assert "/home/student/pooltest ['data.json'] {'from': 'release'}" in out, out
+
+
+def test_schema_checked_once_gives_nbgraders_verdicts():
+    """nbgrader_speedups: the same verdict and message for good and tampered metadata."""
+    import copy
+
+    from nbgrader.nbgraderformat import MetadataValidator, common
+
+    from vrmath.grading.pipeline import nbgrader_speedups
+    nb = nbformat.read(REPO / "exercises" / "ps1_quaternions" / "ps1_quaternions.ipynb", 4)
+    wrong_type, negative = copy.deepcopy(nb), copy.deepcopy(nb)
+    wrong_type.cells[1].metadata.nbgrader["grade"] = "yes"
+    negative.cells[2].metadata.nbgrader["points"] = -1
+
+    def verdict(n):
+        try:
+            MetadataValidator().validate_nb(n)
+            return "valid"
+        except Exception as e:   # noqa: BLE001 - the verdict is what is compared
+            return f"{type(e).__name__}: {e}"
+
+    plain = [verdict(n) for n in (nb, wrong_type, negative)]
+    module = common.jsonschema
+    with nbgrader_speedups():
+        assert common.jsonschema is not module
+        fast = [verdict(n) for n in (nb, wrong_type, negative)]
+    assert common.jsonschema is module
+    assert plain == fast and plain[0] == "valid" and "boolean" in plain[1] and "minimum" in plain[2]
