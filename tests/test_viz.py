@@ -331,6 +331,71 @@ def test_skinning_scene_lbs_candy_wrapper_against_the_closed_form(tmp_path):
         s.close()
 
 
+def _frame_without_culling(s):
+    """The same frame with culling forced off (the closed-mesh bookkeeping set aside)."""
+    closed, s._closed = s._closed, {}
+    try:
+        for name in closed:
+            s.actors[name].GetProperty().SetBackfaceCulling(False)
+        s.refresh()
+        return s.screenshot()
+    finally:
+        s._closed = closed
+        s.refresh()
+
+
+def test_closed_arm_skips_back_faces_only_where_they_cannot_show():
+    s = viz.SkinningScene(window_size=(440, 200), n_around=32, n_along=60)
+    try:
+        s.widget()
+        culling = lambda: [s.actors[m].GetProperty().GetBackfaceCulling() for m in s.METHODS]
+        # (-60, 0, 90) reaches closer to the camera than the first pose: with a stale
+        # near plane the forearm was cut open and its inside showed
+        for bend, twist, lift in [(60, 0, 0), (150, 0, 0), (0, 180, 0), (-60, 0, 90), (-150, 180, 90)]:
+            s.set_values(bend=bend, twist=twist, lift=lift)
+            assert culling() == [True, True]
+            with_culling = s.screenshot()
+            assert_good_frame(with_culling, f"arm {bend, twist, lift}")
+            d = np.abs(with_culling.astype(int) - _frame_without_culling(s).astype(int)).max(axis=2)
+            assert (d > 24).sum() <= 10, f"culling changed {(d > 24).sum()} pixels at {bend, twist, lift}"
+        # near plane and mesh: the clipping range follows the moving arm
+        r = s.plotter.renderers[0]
+        near, far = r.camera.clipping_range
+        lo, hi = np.reshape(s.meshes["lbs"].bounds, (3, 2)).T
+        eye = np.asarray(r.camera.position)
+        view = np.asarray(r.camera.focal_point) - eye
+        view /= np.linalg.norm(view)
+        corners = np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(3, -1).T
+        assert near <= ((corners - eye) @ view).min() and far >= ((corners - eye) @ view).max()
+        # a camera inside the arm sees its inside: no culling there
+        s.plotter.camera_position = [(0.15, 0.0, 0.0), (0.4, 0.0, 0.0), (0, 1, 0)]
+        s.set_values(bend=0.0, twist=0.0, lift=0.0)
+        assert culling() == [False, False]
+        # the vtk.js page can be zoomed into the arm: it gets every face
+        seen = []
+        s.plotter.camera_position = [(0.30, 0.42, 1.05), (0.30, 0.08, 0.0), (0, 1, 0)]
+        orig = s.plotter.trame.export_html
+        s.plotter.trame.export_html = lambda path: seen.append(culling())
+        try:
+            s.export_html("unused.html")
+        finally:
+            s.plotter.trame.export_html = orig
+        assert seen == [[False, False]] and culling() == [True, True]
+    finally:
+        s.close()
+
+
+def test_open_meshes_are_never_culled():
+    from vrmath import meshes
+
+    s = viz.BlendShapeScene(meshes.procedural_face(16, 24), window_size=(160, 120))
+    try:
+        s.set_values(jawOpen=1.0)
+        assert not s._closed and not s.actors["face"].GetProperty().GetBackfaceCulling()
+    finally:
+        s.close()
+
+
 def _obj_vertices(path):
     rows = [line.split()[1:4] for line in open(path) if line.startswith("v ")]
     return np.array(rows, dtype=np.float64)

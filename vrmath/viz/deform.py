@@ -96,7 +96,7 @@ class SkinningScene(Scene):
             mesh.point_data["Normals"] = arm.normals.copy()
             mesh.point_data["forearm weight"] = arm.weights[:, 1].copy()
             self.add_mesh(m, mesh, scalars="forearm weight", cmap="coolwarm", clim=(0, 1),
-                          show_scalar_bar=False, specular=0.3)
+                          show_scalar_bar=False, specular=0.3, closed=True)
             self.add_readout(f"title_{m}", titles[m], font_size=9)
             self.add_readout(f"info_{m}", "", position="lower_left", font_size=9)
             self.plotter.camera_position = [(0.30, 0.42, 1.05), (0.30, 0.08, 0.0), (0, 1, 0)]

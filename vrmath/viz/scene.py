@@ -194,19 +194,25 @@ class Scene:
         self.last_refresh_thread: str | None = None
         self._frames = 0
         self._suspended = False
+        self._closed: dict[str, Any] = {}       # closed meshes and their renderers
 
     # ---- building ------------------------------------------------------------------
     def subplot(self, row: int, col: int = 0) -> None:
         """Make viewport ``(row, col)`` the one that meshes and texts are added to."""
         self.plotter.subplot(row, col)
 
-    def add_mesh(self, name: str, mesh: Any, *, normals: bool = True, **kwargs: Any) -> Any:
+    def add_mesh(self, name: str, mesh: Any, *, normals: bool = True, closed: bool = False,
+                 **kwargs: Any) -> Any:
         """Add ``mesh`` under ``name`` to the current viewport; returns the actor.
 
         With ``normals=True`` the mesh gets point normals (kept in ``point_data["Normals"]``)
         and Gouraud shading that reads them, so :meth:`update` can move points and normals
         together.  (pyvista's ``smooth_shading=True`` would render a copy whose normals
-        never change.)  Other keyword arguments go to ``pyvista.Plotter.add_mesh``.
+        never change.)  ``closed=True`` promises a closed surface with outward triangles
+        (like the skinned arm): its back faces are then skipped while the camera is
+        outside the mesh's bounding box, where they are always hidden behind front faces.
+        Under OSMesa that halves the arm's render time; the picture stays the same.
+        Other keyword arguments go to ``pyvista.Plotter.add_mesh``.
         """
         if name in self.meshes:
             raise ValueError(f"name must be new, but a mesh called {name!r} exists")
@@ -219,6 +225,8 @@ class Scene:
             actor.prop.interpolation = "gouraud"
         self.meshes[name] = mesh
         self.actors[name] = actor
+        if closed:
+            self._closed[name] = self.plotter.renderer
         return actor
 
     def add_control(self, name: str, widget: Any) -> Any:
@@ -301,6 +309,33 @@ class Scene:
     def apply(self) -> None:
         """Read the controls and move the meshes (subclasses override this)."""
 
+    def _cull_closed_meshes(self, allow: bool = True) -> None:
+        """Back-face culling for the closed meshes that no clipping plane cuts open.
+
+        Seen from outside, the back faces of a closed surface are hidden behind its
+        front faces.  Where the near or far plane cuts through the mesh's bounding box
+        (a camera close to or inside the mesh) they may show, so culling is off there.
+        """
+        for name, renderer in self._closed.items():
+            lo, hi = np.reshape(self.meshes[name].bounds, (3, 2)).T
+            pad = 0.02 * float(np.linalg.norm(hi - lo))
+            corners = np.array(np.meshgrid(*zip(lo - pad, hi + pad), indexing="ij")).reshape(3, -1).T
+            cam = renderer.camera
+            eye = np.asarray(cam.position)
+            view = np.asarray(cam.focal_point) - eye
+            depth = (corners - eye) @ (view / np.linalg.norm(view))
+            near, far = cam.clipping_range
+            uncut = bool(depth.min() > near and depth.max() < far)
+            self.actors[name].GetProperty().SetBackfaceCulling(allow and uncut)
+
+    def _render(self) -> None:
+        # The meshes move: fit each camera's near and far planes to them again, or a
+        # pose that comes closer to the camera than the first one is cut open.
+        for renderer in self.plotter.renderers:
+            renderer.ResetCameraClippingRange()
+        self._cull_closed_meshes()
+        self.plotter.render()
+
     def refresh(self) -> None:
         """Apply the controls, render, and push the new frame to the live image if shown."""
         if self._suspended:
@@ -309,7 +344,7 @@ class Scene:
         # subshells) gives black frames with some GL back ends.
         self.last_refresh_thread = threading.current_thread().name
         self.apply()
-        self.plotter.render()
+        self._render()
         self._frames += 1
         if self._image is not None:
             # JPEG: it encodes several times faster than PNG, and a live frame is
@@ -343,11 +378,11 @@ class Scene:
         win = self.plotter.ren_win
         win.SetMultiSamples(4)
         try:
-            self.plotter.render()
+            self._render()
             img = self.screenshot()
         finally:
             win.SetMultiSamples(0)
-            self.plotter.render()
+            self._render()
         return encode_png(img, compress_level=6)
 
     def save_png(self, path: str | os.PathLike) -> None:
@@ -364,16 +399,21 @@ class Scene:
         import warnings
 
         self.apply()
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", DeprecationWarning)
-            if path is not None:
-                self.plotter.trame.export_html(os.fspath(path))
-                return None
-            with tempfile.TemporaryDirectory() as d:
-                out = os.path.join(d, "scene.html")
-                self.plotter.trame.export_html(out)
-                with open(out, encoding="utf-8") as f:
-                    return f.read()
+        # the page can be rotated and zoomed into a mesh: export every face
+        self._cull_closed_meshes(allow=False)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                if path is not None:
+                    self.plotter.trame.export_html(os.fspath(path))
+                    return None
+                with tempfile.TemporaryDirectory() as d:
+                    out = os.path.join(d, "scene.html")
+                    self.plotter.trame.export_html(out)
+                    with open(out, encoding="utf-8") as f:
+                        return f.read()
+        finally:
+            self._cull_closed_meshes()
 
     def controls(self) -> Any:
         """The controls laid out in a box (two columns when there are many)."""
