@@ -299,6 +299,36 @@ def test_deformation_scene_slider_in_the_browser(browser, lab, capsys, notebook,
         assert diff.mean() > 0.002, f"{name}: the slider did not change the picture"
         with capsys.disabled():
             report(name, lat)
+        burst_renders_the_final_value(page, label)
     finally:
         page.close()
         shutdown_kernels(lab)
+
+
+def burst_renders_the_final_value(page, label: str, presses: int = 10) -> None:
+    """Key presses faster than frames: fewer frames than presses, the last one final."""
+    probe = ("import json; k = [k for k, w in scene.widgets.items() if %r in "
+             "getattr(w, 'description', '')][0]; print(json.dumps([k, scene.widgets[k].value, "
+             "scene.rendered_values[k], scene._frames]))" % label)
+    key, start, _, frames = json.loads(ask_kernel(page, probe))
+    box = page.locator("img.vrmath-scene").first.locator(
+        "xpath=ancestor::div[contains(@class, 'widget-vbox')][1]")
+    slider = box.locator(".widget-slider", has_text=label).first
+    slider.locator(".noUi-handle").first.focus()
+    for _ in range(presses):
+        page.keyboard.press("ArrowRight")
+    readout = slider.locator(".widget-readout").first
+    deadline = time.monotonic() + 60
+    while True:
+        shown = float(readout.inner_text())
+        _, value, rendered, frames_now = json.loads(ask_kernel(page, probe))
+        if value != start and value == rendered and abs(value - shown) < 1e-9:
+            break
+        if time.monotonic() > deadline:
+            pytest.fail(f"after a burst of {presses} presses the kernel rendered {key}={rendered}, "
+                        f"its slider holds {value}, the page shows {shown}")
+        time.sleep(0.5)
+    n = frames_now - frames
+    assert 1 <= n <= presses, f"{n} frames for {presses} presses"
+    print(f"burst of {presses} key presses on {key!r} ({start} -> {value}): {n} frames rendered, "
+          f"the last at the final value")

@@ -192,6 +192,11 @@ class Scene:
         self._text_actors: dict[str, Any] = {}
         self._image = None
         self.last_refresh_thread: str | None = None
+        #: The control values the last frame was rendered with.  A burst of slider
+        #: events is coalesced by the ipywidgets front end (while one change is waiting
+        #: for the kernel, later ones are merged and only the latest is sent), so the
+        #: kernel renders fewer frames than key presses, and always the final value.
+        self.rendered_values: dict[str, Any] = {}
         self._frames = 0
         self._suspended = False
         self._closed: dict[str, Any] = {}       # closed meshes and their renderers
@@ -345,6 +350,7 @@ class Scene:
         self.last_refresh_thread = threading.current_thread().name
         self.apply()
         self._render()
+        self.rendered_values = {k: w.value for k, w in self.widgets.items() if hasattr(w, "value")}
         self._frames += 1
         if self._image is not None:
             # JPEG: it encodes several times faster than PNG, and a live frame is
