@@ -270,6 +270,15 @@ def test_feedback_teaches_without_leaking(ps1, ps1adv):
     assert "tally = Tally(3)" not in _feedback(ps1adv[0], "break_tally")
 
 
+def test_feedback_is_written_for_the_students_asked_for_only(ps1):
+    """generate_feedback runs as one batch; everyone else autograded is left out of it."""
+    grading, results = ps1
+    written = {p.name for p in (grading / "feedback").iterdir()}
+    asked = {s for s in FEEDBACK if results.get(s, {}).get("status") == "graded"}
+    assert written == asked, (written ^ asked)
+    assert len(asked) >= 5
+
+
 def test_vrmath_grade_command(ps3):
     grading, _ = ps3
     env = dict(os.environ, VRMATH_GRADING_DIR=str(grading))

@@ -10,7 +10,8 @@ For every submission in ``$VRMATH_GRADING_DIR/submitted/*/ASSIGNMENT``:
    or more grading processes (``--jobs``);
 3. audit findings are applied: ``"function"`` zeroes the test cells of that answer,
    ``"cheat"`` the whole notebook;
-4. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed).
+4. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed), in
+   one batch for the class.
 
 A progress bar runs on stderr; a summary table of scores and audit flags is printed and
 written to ``$VRMATH_GRADING_DIR/reports/ASSIGNMENT.{csv,json}``.  The exit status is 1
@@ -305,12 +306,34 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
                 _read_back(gb, assignment, res)
         if feedback:
             wanted = results if feedback is True else [r for r in results if r.student in set(feedback)]
-            for res in tqdm(wanted, desc="feedback", unit="nb", disable=not progress, file=sys.stderr):
-                if res.status == "graded":
-                    out = api.generate_feedback(assignment, res.student, force=True)
-                    if not out["success"]:
-                        res.error = "feedback failed: " + (out.get("error") or "")[-500:]
+            _feedback(api, assignment, [r for r in wanted if r.status == "graded"], progress)
     return results
+
+
+def _feedback(api: Any, assignment: str, graded: list[Result], progress: bool) -> None:
+    """generate_feedback for these students: in one nbgrader batch (a third faster than
+    one call each), every other autograded student excluded; one call each if the batch
+    fails, so that the failure is reported for the student it belongs to."""
+    from tqdm import tqdm
+    if not graded:
+        return
+    cd = api.coursedir
+    auto = Path(cd.format_path(cd.autograded_directory, ".", "."))
+    present = {p.parent.name for p in auto.glob(f"*/{assignment}") if p.is_dir()}
+    names = {r.student for r in graded}
+    if len(graded) > 1 and not any("," in s for s in present | names):
+        before = cd.student_id_exclude
+        cd.student_id_exclude = ",".join(sorted(present - names))
+        try:
+            out = api.generate_feedback(assignment, "*", force=True)
+        finally:
+            cd.student_id_exclude = before
+        if out["success"]:
+            return
+    for res in tqdm(graded, desc="feedback", unit="nb", disable=not progress, file=sys.stderr):
+        out = api.generate_feedback(assignment, res.student, force=True)
+        if not out["success"]:
+            res.error = "feedback failed: " + (out.get("error") or "")[-500:]
 
 
 def summary_table(results: Sequence[Result]) -> str:
@@ -353,7 +376,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--timeout", type=int, help="seconds per cell (default from nbgrader_config.py)")
     p.add_argument("--no-feedback", action="store_true", help="skip generate_feedback")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--jobs", type=int, default=1, help="submissions graded at once (default 1)")
+    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                   help="grading processes (default: 2, or 1 on a 1-core machine)")
     p.add_argument("--prestart", type=int, default=1,
                    help="sandboxed kernels each grading process starts ahead of need (default 1; "
                         "0: each kernel starts when its notebook comes up)")
