@@ -238,16 +238,22 @@ def move_slider(page, scene: int, label: str, presses: int = PRESSES) -> tuple[l
     return frames, latencies
 
 
-def report(name: str, latencies: list[float]) -> None:
+def report(name: str, latencies: list[float], kernel_ms: list[float] | None = None) -> None:
     med, worst = statistics.median(latencies), max(latencies)
     line = (f"slider-to-pixels latency, {name}: median {med:.0f} ms, max {worst:.0f} ms "
             f"over {len(latencies)} key presses")
+    if kernel_ms:
+        line += (f"; in the kernel (apply, render, encode) median {statistics.median(kernel_ms):.0f} ms, "
+                 f"max {max(kernel_ms):.0f} ms")
+    line += f"; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     print(line)
     out = REPO / "build" / "browser-latency.json"
     out.parent.mkdir(exist_ok=True)
     data = json.loads(out.read_text()) if out.is_file() else {}
     data[name] = {"median_ms": round(med, 1), "max_ms": round(worst, 1),
-                  "samples_ms": [round(x, 1) for x in latencies]}
+                  "samples_ms": [round(x, 1) for x in latencies],
+                  "kernel_ms": [round(x, 1) for x in kernel_ms or []],
+                  "load_average": round(os.getloadavg()[0], 2)}
     out.write_text(json.dumps(data, indent=1))
 
 
@@ -272,8 +278,10 @@ def test_euler_scene_slider_in_the_browser(browser, lab, capsys):
         check_frame(frames[1], "Euler scene after the yaw slider")
         diff = np.abs(frames[0].astype(int) - frames[1].astype(int)).max(axis=2) > 24
         assert diff.mean() > 0.005, "the slider did not change the picture"
+        kernel_ms = json.loads(ask_kernel(page, "print(scene.frame_ms[-%d:])" % len(lat)))
         with capsys.disabled():
-            report("Euler scene (lecture 02)", lat)
+            report("Euler scene (lecture 02)", lat, kernel_ms)
+        drag_turns_the_view(page, 0, "Euler scene", capsys)
         # the callbacks ran on the kernel's main thread: no comms over subshells
         assert ask_kernel(page, "print(scene.last_refresh_thread)").strip() == "MainThread"
     finally:
@@ -297,9 +305,11 @@ def test_deformation_scene_slider_in_the_browser(browser, lab, capsys, notebook,
             check_frame(f, f"{name}, frame {i}")
         diff = np.abs(frames[0].astype(int) - frames[-1].astype(int)).max(axis=2) > 24
         assert diff.mean() > 0.002, f"{name}: the slider did not change the picture"
+        kernel_ms = json.loads(ask_kernel(page, "print(scene.frame_ms[-%d:])" % len(lat)))
         with capsys.disabled():
-            report(name, lat)
+            report(name, lat, kernel_ms)
         burst_renders_the_final_value(page, label)
+        drag_turns_the_view(page, 0, name, capsys)
     finally:
         page.close()
         shutdown_kernels(lab)
@@ -332,3 +342,47 @@ def burst_renders_the_final_value(page, label: str, presses: int = 10) -> None:
     assert 1 <= n <= presses, f"{n} frames for {presses} presses"
     print(f"burst of {presses} key presses on {key!r} ({start} -> {value}): {n} frames rendered, "
           f"the last at the final value")
+
+
+def drag_turns_the_view(page, scene: int, name: str, capsys) -> None:
+    """A mouse drag across the live image turns the camera (ipyevents): a new, good frame."""
+    img = page.locator("img.vrmath-scene").nth(scene)
+    img.evaluate("e => e.scrollIntoView({block: 'center'})")
+    before = png_to_array(img.screenshot())
+    box = img.bounding_box()
+    x, y = box["x"] + 0.25 * box["width"], box["y"] + 0.5 * box["height"]
+    # The first drag of a fresh page can come before ipyevents has attached its
+    # listeners (its extension loads on first use): drag again then, and say so.
+    for attempt in range(1, 4):
+        page.evaluate("""(i) => {
+            const img = document.querySelectorAll('img.vrmath-scene')[i];
+            window.__drag = {t0: performance.now(), t1: 0, src: img.src};
+            const obs = new MutationObserver(() => {
+                if (img.src === window.__drag.src) return;
+                obs.disconnect();
+                img.decode().then(() => { window.__drag.t1 = performance.now(); });
+            });
+            obs.observe(img, {attributes: true, attributeFilter: ['src']});
+        }""", scene)
+        page.mouse.move(x, y)
+        page.mouse.down()
+        page.mouse.move(x + 60, y + 10, steps=6)
+        try:
+            page.wait_for_function("window.__drag.t1 > 0", timeout=5_000)
+            break
+        except Exception:
+            page.mouse.up()
+            if attempt == 3:
+                raise AssertionError(f"{name}: three mouse drags, no new frame") from None
+    first = page.evaluate("window.__drag.t1 - window.__drag.t0")
+    page.mouse.move(x + 120, y + 20, steps=6)
+    page.mouse.up()
+    page.wait_for_timeout(1500)              # the last throttled move and its frame
+    after = png_to_array(img.screenshot())
+    check_frame(after, f"{name} after a mouse drag")
+    diff = np.abs(before.astype(int) - after.astype(int)).max(axis=2) > 24
+    assert diff.mean() > 0.005, f"{name}: a mouse drag did not turn the view"
+    with capsys.disabled():
+        print(f"mouse drag, {name}: first new frame {first:.0f} ms after the drag began"
+              + (f" (drag {attempt}; the earlier ones came before ipyevents listened)"
+                 if attempt > 1 else ""))

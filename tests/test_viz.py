@@ -165,6 +165,44 @@ def test_live_image_follows_the_slider(euler):
     assert changed_fraction(frames[0], frames[1]) > 0.01
 
 
+def test_dragging_the_live_image_turns_the_camera_under_the_mouse():
+    s = EulerScene(window_size=(480, 240))
+    try:
+        box = s.widget()
+        assert s._events is not None and s._events.source is box.children[0]
+        assert {"mousemove", "mouseup"} <= set(s._events.watched_events)
+        left, right = (r.GetActiveCamera() for r in s.plotter.renderers)
+        left.OrthogonalizeViewUp()       # (a turn about it then keeps it: turns compose)
+        pos0, up0, right0 = np.array(left.GetPosition()), np.array(left.GetViewUp()), right.GetPosition()
+        focal = np.array(left.GetFocalPoint())
+        frame0, frames0, values0 = box.children[0].value, s._frames, dict(s.rendered_values)
+        # moving without a button, or a click, does nothing
+        for e in [{"type": "mousemove", "buttons": 0, "relativeX": 50, "relativeY": 100},
+                  {"type": "mousemove", "buttons": 0, "relativeX": 90, "relativeY": 100},
+                  {"type": "mousedown", "buttons": 1, "relativeX": 90, "relativeY": 100}]:
+            s._on_mouse(e)
+        assert np.allclose(left.GetPosition(), pos0) and s._frames == frames0
+        # a drag of 50 px to the right in the left viewport: an azimuth of -0.4 * 50 deg
+        for x in (60, 80, 100, 110):
+            s._on_mouse({"type": "mousemove", "buttons": 1, "relativeX": x, "relativeY": 100})
+        s._on_mouse({"type": "mouseup", "buttons": 0, "relativeX": 110, "relativeY": 100})
+        angle = np.radians(-s.DRAG_DEG_PER_PIXEL * 50)
+        want = focal + Rotation.from_rotvec(angle * up0 / np.linalg.norm(up0)).apply(pos0 - focal)
+        np.testing.assert_allclose(left.GetPosition(), want, atol=1e-9)
+        assert right.GetPosition() == right0                 # the other viewport stays
+        assert s._frames == frames0 + 3 and s.rendered_values == values0   # no re-apply
+        frame = np.asarray(Image.open(io.BytesIO(box.children[0].value)).convert("RGB"))
+        assert_good_frame(frame, "after a drag")
+        assert changed_fraction(np.asarray(Image.open(io.BytesIO(frame0)).convert("RGB")), frame) > 0.01
+        # a new drag starts where the button goes down again: no jump from the old one
+        s._on_mouse({"type": "mousemove", "buttons": 1, "relativeX": 400, "relativeY": 20})
+        assert s._frames == frames0 + 3
+        s._on_mouse({"type": "mousemove", "buttons": 1, "relativeX": 400, "relativeY": 40})
+        assert not np.allclose(right.GetPosition(), right0)   # a drag over the right one
+    finally:
+        s.close()
+
+
 def test_export_html_is_self_contained(euler, tmp_path):
     path = tmp_path / "scene.html"
     euler.export_html(path)

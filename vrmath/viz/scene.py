@@ -7,7 +7,8 @@ the scene is shown (:meth:`Scene.show`):
 
 ``"widget"``
     In a live Jupyter kernel: an ``ipywidgets.Image`` fed with offscreen screenshots,
-    with the controls below it.  Measured at 50-130 ms from slider to pixels, and it
+    with the controls below it; dragging the image with the mouse turns the view
+    (mouse events through ``ipyevents``).  Measured at 50-130 ms from slider to pixels, and it
     works with OSMesa (no display, no GPU, no trame server).
 ``"static"``
     Without a kernel (nbconvert slides, GitHub, a script): one PNG of the current frame.
@@ -24,6 +25,7 @@ from __future__ import annotations
 import io
 import os
 import threading
+import time
 from typing import Any
 
 import numpy as np
@@ -197,9 +199,14 @@ class Scene:
         #: for the kernel, later ones are merged and only the latest is sent), so the
         #: kernel renders fewer frames than key presses, and always the final value.
         self.rendered_values: dict[str, Any] = {}
+        #: Wall-clock milliseconds of the last live frames in the kernel (apply, render,
+        #: read back, encode), newest last: the kernel's share of slider-to-pixels.
+        self.frame_ms: list[float] = []
         self._frames = 0
         self._suspended = False
         self._closed: dict[str, Any] = {}       # closed meshes and their renderers
+        self._events = None                     # ipyevents of the live image
+        self._drag_from: tuple[float, float] | None = None
 
     # ---- building ------------------------------------------------------------------
     def subplot(self, row: int, col: int = 0) -> None:
@@ -348,14 +355,70 @@ class Scene:
         # Kept for diagnosis: rendering off the main thread (JupyterLab's comms over
         # subshells) gives black frames with some GL back ends.
         self.last_refresh_thread = threading.current_thread().name
+        t0 = time.perf_counter()
         self.apply()
         self._render()
         self.rendered_values = {k: w.value for k, w in self.widgets.items() if hasattr(w, "value")}
         self._frames += 1
+        self._push_frame()
+        self._timed(t0)
+
+    def _timed(self, t0: float) -> None:
+        if self._image is not None:
+            self.frame_ms = self.frame_ms[-63:] + [1e3 * (time.perf_counter() - t0)]
+
+    def _push_frame(self) -> None:
         if self._image is not None:
             # JPEG: it encodes several times faster than PNG, and a live frame is
             # replaced within a fraction of a second anyway.
             self._image.value = encode_jpeg(self.screenshot())
+
+    # ---- mouse rotation of the live view -------------------------------------------
+    #: Degrees of camera rotation per pixel of mouse drag (about VTK's trackball feel).
+    DRAG_DEG_PER_PIXEL = 0.4
+
+    def rotate_view(self, dx: float, dy: float, x: float | None = None,
+                    y: float | None = None) -> None:
+        """Turn a viewport's camera about its focal point as a mouse drag does.
+
+        Parameters
+        ----------
+        dx, dy : float
+            Drag in pixels of the frame: right and down.
+        x, y : float, optional
+            Where the drag is (pixels from the frame's top left corner); it picks the
+            viewport.  Default: the first viewport.  Linked views turn together.
+        """
+        renderer = self.plotter.renderers[0]
+        if x is not None and y is not None:
+            w, h = self.window_size
+            u, v = x / w, 1.0 - y / h
+            for r in self.plotter.renderers:
+                x0, y0, x1, y1 = r.GetViewport()
+                if x0 <= u <= x1 and y0 <= v <= y1:
+                    renderer = r
+                    break
+        cam = renderer.GetActiveCamera()
+        cam.Azimuth(-self.DRAG_DEG_PER_PIXEL * dx)
+        cam.Elevation(self.DRAG_DEG_PER_PIXEL * dy)
+        cam.OrthogonalizeViewUp()
+        t0 = time.perf_counter()
+        self._render()
+        self._frames += 1
+        self._push_frame()
+        self._timed(t0)
+
+    def _on_mouse(self, event: dict) -> None:
+        """ipyevents handler: a move with the left button held turns the view."""
+        x, y = event.get("relativeX"), event.get("relativeY")
+        if event.get("type") != "mousemove" or not int(event.get("buttons", 0)) & 1 or x is None:
+            self._drag_from = None
+            return
+        if self._drag_from is not None:
+            x0, y0 = self._drag_from
+            if (x, y) != (x0, y0):
+                self.rotate_view(x - x0, y - y0, x0, y0)
+        self._drag_from = (x, y)
 
     def set_values(self, **values: Any) -> None:
         """Set several controls at once with a single refresh, e.g. ``set_values(t=0.5)``."""
@@ -440,7 +503,23 @@ class Scene:
             self._image = w.Image(value=encode_jpeg(self.screenshot()), format="jpeg",
                                   width=self.window_size[0], height=self.window_size[1])
             self._image.add_class("vrmath-scene")
+            self._events = self._mouse_events(self._image)
         return w.VBox([self._image, self.controls()])
+
+    def _mouse_events(self, image: Any) -> Any:
+        """Drag-to-rotate on the live image, with ipyevents (None without it)."""
+        try:
+            from ipyevents import Event
+        except ImportError:  # pragma: no cover - ipyevents is in the course extra
+            return None
+        # Mouse moves arrive faster than frames: the browser sends at most one every
+        # 40 ms (the latest position; the drag is measured between processed positions,
+        # so merged moves lose nothing).  No default action: the browser would start
+        # dragging the <img> itself.
+        ev = Event(source=image, watched_events=["mousedown", "mousemove", "mouseup", "mouseleave"],
+                   prevent_default_action=True, wait=40, throttle_or_debounce="throttle")
+        ev.on_dom_event(self._on_mouse)
+        return ev
 
     def show(self, backend: str | None = None) -> Any:
         """Show the scene: the live widget in a kernel, else a static PNG.
