@@ -291,3 +291,16 @@ def test_schema_checked_once_gives_nbgraders_verdicts():
         fast = [verdict(n) for n in (nb, wrong_type, negative)]
     assert common.jsonschema is module
     assert plain == fast and plain[0] == "valid" and "boolean" in plain[1] and "minimum" in plain[2]
+
+
+def test_sandbox_config_warms_numba_for_the_run_without_a_writable_cache(tmp_path, monkeypatch):
+    from vrmath.grading.cli import sandbox_config
+    blocked = tmp_path / "not-a-folder"
+    blocked.write_text("")              # a file where the cache folder would go
+    monkeypatch.setenv("VRMATH_CACHE_DIR", str(blocked))
+    monkeypatch.setattr(sandbox, "warm_numba_cache", lambda cache: cache.mkdir(parents=True) or cache)
+    release = REPO / "exercises" / "ps1_quaternions"
+    c = sandbox_config(REPO, release, tmp_path / "run")
+    assert c.SandboxKernelManager.numba_warm == str(tmp_path / "run" / "numba-warm")
+    assert c.SandboxKernelManager.files_dir == str(release)
+    assert "numpy" in c.SandboxKernelManager.preload

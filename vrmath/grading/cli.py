@@ -65,7 +65,7 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
     from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern,
                                         LimitOutput, SaveAutoGrades)
 
-    from .sandbox import SandboxExecute, kept_numba_cache, preload_modules, withheld_vrmath
+    from .sandbox import SandboxExecute, kept_numba_cache, preload_modules, warm_numba_cache, withheld_vrmath
     c = Config()
     c.Autograde.autograde_preprocessors = [
         SandboxExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
@@ -73,7 +73,11 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
     assignment = release.name
     c.SandboxKernelManager.run_dir = str(run_dir)
     c.SandboxKernelManager.vrmath_dir = str(withheld_vrmath(run_dir / "vrmath", withheld_for(assignment)))
-    c.SandboxKernelManager.numba_warm = str(kept_numba_cache())
+    try:        # compiled once and kept between runs
+        warm = kept_numba_cache()
+    except OSError:     # no writable cache folder: compile for this run only
+        warm = warm_numba_cache(run_dir / "numba-warm")
+    c.SandboxKernelManager.numba_warm = str(warm)
     data = os.environ.get("VRMATH_DATA") or str(root.parent / "shared" / "data")
     c.SandboxKernelManager.data_dir = str(Path(data).resolve()) if Path(data).is_dir() else ""
     c.SandboxKernelManager.allowed_files = sorted(
