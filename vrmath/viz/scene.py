@@ -8,8 +8,9 @@ the scene is shown (:meth:`Scene.show`):
 ``"widget"``
     In a live Jupyter kernel: an ``ipywidgets.Image`` fed with offscreen screenshots,
     with the controls below it; dragging the image with the mouse turns the view
-    (mouse events through ``ipyevents``).  Measured at 50-130 ms from slider to pixels, and it
-    works with OSMesa (no display, no GPU, no trame server).
+    (mouse events through ``ipyevents``).  Measured at 60-90 ms median from slider to
+    pixels here (on two loaded cores), and it works with OSMesa (no display, no GPU, no
+    trame server).
 ``"static"``
     Without a kernel (nbconvert slides, GitHub, a script): one PNG of the current frame.
 ``"html"`` (and ``export_html(path)``)
