@@ -14,15 +14,18 @@ from __future__ import annotations
 import json
 import os
 import signal
+import time
 from pathlib import Path
 
 import nbformat
 import pytest
+from jupyter_core.utils import run_sync
 from traitlets.config import Config
 
 from vrmath.grading import sandbox
 from vrmath.grading.sandbox import (KernelPool, LaunchBudget, SandboxExecute, SandboxKernelManager,
-                                    active_pool, bwrap_available, kept_numba_cache, preload_modules)
+                                    active_pool, bwrap_available, kept_numba_cache, preload_modules,
+                                    wait_until_ready)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -218,27 +221,53 @@ def test_each_notebook_gets_a_fresh_kernel_that_is_killed_after(kernel_config, t
         assert pool.waiting == 1
     assert active_pool() is None and pool.waiting == 0
     assert not any((tmp_path / "run").iterdir())      # every sandbox folder removed
+    time.sleep(0.5)
+    assert not _processes_using(tmp_path / "run")     # and every kernel process gone
+
+
+def _processes_using(path: Path) -> list[str]:
+    """Command lines of live processes that mention ``path`` (the kernels' run folder)."""
+    found = []
+    for cmdline in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            text = cmdline.read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if str(path) in text:
+            found.append(text)
+    return found
 
 
 def test_pool_is_torn_down_when_grading_fails(kernel_config, tmp_path):
+    # killed a moment after they were started, before bwrap has set everything up: the
+    # sandboxes' own processes must not survive either
     with pytest.raises(KeyboardInterrupt):
         with KernelPool(kernel_config, cwd="/home/student/pooltest", size=2) as pool:
-            waiting = [km for km, _ in pool._waiting]
-            pids = [km.provisioner.pid for km in waiting]
+            pids = [km.provisioner.pid for km, _ in pool._waiting]
             raise KeyboardInterrupt
     assert active_pool() is None and pool.waiting == 0 and len(pids) == 2
     for pid in pids:
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
+    time.sleep(0.5)
+    assert not _processes_using(tmp_path / "run")
     assert not any((tmp_path / "run").iterdir())
 
 
 def test_a_kernel_that_died_waiting_is_replaced(kernel_config, tmp_path):
     with KernelPool(kernel_config, cwd="/home/student/pooltest", size=1) as pool:
-        km, _ = pool._waiting[0]
-        os.kill(km.provisioner.pid, signal.SIGKILL)
+        km, kc = pool._waiting[0]
+        run_sync(wait_until_ready)(km, kc)
+        argv = {p: Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")
+                for p in sandbox._descendants(km.provisioner.pid)}
+        kernel = [p for p, a in argv.items() if b"vrmath.grading.kernel_main" in a and not a[0].endswith(b"bwrap")]
+        assert len(kernel) == 1
+        os.kill(kernel[0], signal.SIGKILL)
+        time.sleep(0.5)
         out = _text(_run(kernel_config, _notebook("print(6 * 7)"), tmp_path / "a"))
         assert "42" in out and pool.taken == 1 and pool.launched == 3
+    time.sleep(0.5)
+    assert not _processes_using(tmp_path / "run")
 
 
 def test_without_a_pool_each_kernel_starts_and_dies_with_its_notebook(kernel_config, tmp_path):

@@ -34,6 +34,7 @@ import asyncio
 import atexit
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -221,6 +222,23 @@ def preload_modules(release: Path) -> list[str]:
     return list(dict.fromkeys(names))
 
 
+def _descendants(pid: int) -> list[int]:
+    """Every process below ``pid`` (from ``/proc``), parents before children."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            text = stat.read_text()
+        except OSError:
+            continue
+        ppid = int(text[text.rindex(")") + 2:].split()[1])
+        children.setdefault(ppid, []).append(int(stat.parent.name))
+    out, todo = [], [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            out.append(child)
+            todo.append(child)
+    return out
+
 class SandboxKernelManager(AsyncKernelManager):
     """Starts the kernel under bubblewrap (see the module docstring)."""
 
@@ -317,6 +335,24 @@ class SandboxKernelManager(AsyncKernelManager):
         kw.setdefault("stderr", subprocess.DEVNULL)
         await super()._async_launch_kernel(self._bwrap(kernel_cmd, cwd), **kw)
 
+    async def _async_kill_kernel(self, restart: bool = False) -> None:
+        # jupyter_client kills bwrap's process group; the sandbox's own processes are in a
+        # session of their own and die with bwrap only once bwrap has armed
+        # --die-with-parent, which a kernel killed right after its start may not have
+        # done yet.  Freeze bwrap (no new children) and kill what it started first.
+        pid = getattr(self.provisioner, "pid", None) if self.has_kernel else None
+        if pid:
+            try:
+                os.kill(pid, signal.SIGSTOP)
+            except ProcessLookupError:
+                pid = None
+        for child in _descendants(pid) if pid else ():
+            try:
+                os.kill(child, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        await super()._async_kill_kernel(restart=restart)
+
     async def _async_cleanup_resources(self, restart: bool = False) -> None:
         await super()._async_cleanup_resources(restart=restart)
         if not restart and getattr(self, "_sandbox_dir", None):
@@ -325,8 +361,10 @@ class SandboxKernelManager(AsyncKernelManager):
 
 
 async def wait_until_ready(km: Any, kc: Any, timeout: float = 60.0) -> None:
-    """Wait until the kernel answers ``kernel_info`` on the shell channel and its IOPub
-    messages reach ``kc`` (so no output of the first cell is lost).
+    """Wait until the kernel answers a ``kernel_info`` request on the shell channel and
+    the IOPub messages of that request reach ``kc`` (so no output of the first cell is
+    lost).  Only replies to the request sent here count: nothing left in the queues from
+    earlier (a kernel that answered once and then died) passes for a live kernel.
 
     jupyter_client's ``wait_for_ready`` does the same and then listens to IOPub for a
     further 0.2 s of silence; nbclient ignores messages that answer nothing it sent, so
@@ -334,18 +372,22 @@ async def wait_until_ready(km: Any, kc: Any, timeout: float = 60.0) -> None:
     """
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout
-    while True:
-        kc.kernel_info()
-        try:
-            msg = await kc.shell_channel.get_msg(timeout=1)
-        except Empty:
-            msg = None
-        if msg is not None and msg["msg_type"] == "kernel_info_reply":
+
+    async def answer(channel: Any, msg_id: str, wait: float) -> bool:
+        until = loop.time() + wait
+        while (left := until - loop.time()) > 0:
             try:
-                await kc.iopub_channel.get_msg(timeout=0.5)
-                break
+                msg = await channel.get_msg(timeout=left)
             except Empty:
-                pass   # IOPub not subscribed yet: ask again
+                return False
+            if msg.get("parent_header", {}).get("msg_id") == msg_id:
+                return True
+        return False
+
+    while True:
+        msg_id = kc.kernel_info()
+        if await answer(kc.shell_channel, msg_id, 1.0) and await answer(kc.iopub_channel, msg_id, 0.5):
+            break
         if not await km.is_alive():
             raise RuntimeError("Kernel died before replying to kernel_info")
         if loop.time() > deadline:
