@@ -108,7 +108,7 @@ def _build(assignment: str):
             resubmit = {f"resubmit_{c.name}": c for c in adv.RESOURCE + [KERNEL_DIES]}
             for student in resubmit:
                 submit(grading, student, Case("solution", PS1))
-            first = grade(grading, PS1, list(resubmit), feedback=False)
+            first = grade(grading, PS1, list(resubmit))
             assert all(r["score"] == r["max_score"] > 0 for r in first.values()), first
         for student, case in {**cases, **resubmit}.items():
             submit(grading, student, case)
@@ -230,6 +230,8 @@ def test_dead_kernel_fails_cleanly_and_no_old_score_survives(ps1):
     from vrmath.grading.pipeline import nbgrader_api, scores
     got = scores(nbgrader_api(REPO, overrides(grading)), PS1).get("resubmit_kernel_dies", {})
     assert sum(got.values()) == 0, got          # the earlier full marks are gone
+    # ... and so is the feedback of the first, full-marks run
+    assert not list((grading / "feedback" / "resubmit_kernel_dies").rglob("*.html"))
 
 
 def test_warnings_from_correct_code_do_not_zero_a_cell(ps1):

@@ -24,6 +24,7 @@ import csv
 import json
 import logging
 import os
+import shutil
 import sys
 import tempfile
 from contextlib import ExitStack
@@ -286,6 +287,11 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
                         gb.remove_submission(assignment, res.student)
                     except MissingEntry:
                         pass
+                    # ... nor old feedback (a failed run writes none)
+                    old = Path(api.coursedir.format_path(api.coursedir.feedback_directory,
+                                                         res.student, assignment))
+                    if old.is_dir():
+                        shutil.rmtree(old)
                     if workers is not None:   # graded while the next ones are audited
                         futures[workers.submit(_autograde_one, assignment, res.student)] = res
             if workers is not None:
