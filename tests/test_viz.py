@@ -543,3 +543,24 @@ def test_gltf_skin_scene_plays_the_animation(shared_data):
                                atol=1e-6)
     finally:
         s.close()
+
+
+def test_skinning_scene_draws_what_an_overridden_skin_returns():
+    """ps5 shows the student's own skinning by overriding ``skin``: every frame must use it."""
+    calls = []
+
+    class Student(viz.SkinningScene):
+        def skin(self, method):
+            calls.append(method)
+            p, n = super().skin(method)
+            return p + [0.0, 0.05, 0.0], n        # visibly lifted
+
+    s = Student(window_size=(320, 160), n_around=16, n_along=20)
+    try:
+        s.set_values(bend=30.0)
+        assert set(calls) == set(s.METHODS)
+        for m in s.METHODS:
+            ref = viz.SkinningScene.skin(s, m)[0] + [0.0, 0.05, 0.0]
+            np.testing.assert_allclose(np.asarray(s.meshes[m].points), ref, atol=1e-6)
+    finally:
+        s.close()

@@ -113,12 +113,14 @@ class SkinningScene(Scene):
         return self.arm.bone_transforms(shoulder, elbow)
 
     def skin(self, method: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Skinned ``(positions, normals)`` by ``"lbs"`` or ``"dqs"``."""
-        return self._skin_with(method, self.transforms())
+        """Skinned ``(positions, normals)`` by ``"lbs"`` or ``"dqs"``.
 
-    def _skin_with(self, method: str, T: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        Every frame goes through this method, so a subclass that overrides it (an
+        exercise showing the student's own skinning) drives the scene.
+        """
         if method not in self.METHODS:
             raise ValueError(f"method must be one of {self.METHODS}, got {method!r}")
+        T = self.transforms()
         return self._skin.lbs(T) if method == "lbs" else self._skin.dqs(T)
 
     def elbow_radius(self, method: str) -> float:
@@ -132,9 +134,8 @@ class SkinningScene(Scene):
         return float(self._meshes.mesh_volume(p, self.arm.faces)) / self.rest_volume
 
     def apply(self) -> None:
-        T = self.transforms()
         for m in self.METHODS:
-            p, n = self._skin_with(m, T)
+            p, n = self.skin(m)
             self.update(m, p, n)
             self.set_readout(f"info_{m}", f"elbow radius {100 * self.elbow_radius(m) / self.arm.radius:.0f}%"
                              f" of rest, volume {100 * self.volume_ratio(m):.1f}%")
