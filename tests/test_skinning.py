@@ -120,7 +120,11 @@ def test_skin_reused_over_frames_matches_oracle(r, seed):
         np.testing.assert_allclose(pos, linear_blend_skinning(P, D, T), atol=0)
         np.testing.assert_allclose(nrm, linear_blend_skinning(P, D, T, normals=N)[1], atol=0)
         rigid = rigid_matrices(q / np.linalg.norm(q, axis=1, keepdims=True), T[:, :3, 3])
-        np.testing.assert_allclose(skins[1].dqs(rigid), dual_quaternion_skinning(P, D, rigid), atol=1e-12)
+        # the same weights in the same form: with a bone listed twice the dominant bone of
+        # the sparse form can differ from that of the dense sums, and so can DQS
+        np.testing.assert_allclose(skins[1].dqs(rigid), dual_quaternion_skinning(P, (idx, w), rigid),
+                                   atol=1e-12)
+        np.testing.assert_allclose(skins[0].dqs(rigid), dual_quaternion_skinning(P, D, rigid), atol=1e-12)
 
 
 def test_skin_checks_every_frame():
