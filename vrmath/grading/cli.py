@@ -292,6 +292,8 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
                                                          res.student, assignment))
                     if old.is_dir():
                         shutil.rmtree(old)
+                        if not any(old.parent.iterdir()):
+                            old.parent.rmdir()
                     if workers is not None:   # graded while the next ones are audited
                         futures[workers.submit(_autograde_one, assignment, res.student)] = res
             if workers is not None:
