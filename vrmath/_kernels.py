@@ -25,32 +25,37 @@ OK, NONFINITE, NOT_UNIT_A, NOT_UNIT_B, ANTIPODAL = 0, 1, 2, 3, 4
 _UNIT_TOL2 = 2e-6  # |n^2 - 1| for |n - 1| <= 1e-6
 
 
-def kernel(fn: Callable[..., Any]) -> Callable[..., Any]:
+def kernel(fn: Callable[..., Any] | None = None, *, contract: bool = False) -> Any:
     """Compile ``fn`` with numba the first time it is called.
 
     Importing numba costs about half a second, so it is deferred until a kernel is
-    first needed; ``import vrmath`` stays fast.
+    first needed; ``import vrmath`` stays fast.  ``@kernel(contract=True)`` lets the
+    compiler fuse ``a * b + c`` into one fused multiply-add (one rounding instead of
+    two, never reordered sums): for streaming loops where that is the speed.
     """
+    if fn is None:
+        return functools.partial(kernel, contract=contract)
     compiled: list[Callable[..., Any]] = []
 
     @functools.wraps(fn)
     def wrapper(*args: Any) -> Any:
         if not compiled:
-            compiled.append(_compile(fn))
+            compiled.append(_compile(fn, contract))
         return compiled[0](*args)
 
     wrapper.py_func = fn  # type: ignore[attr-defined]
     return wrapper
 
 
-def _compile(fn: Callable[..., Any]) -> Callable[..., Any]:
+def _compile(fn: Callable[..., Any], contract: bool = False) -> Callable[..., Any]:
     if os.environ.get("NUMBA_DISABLE_JIT") == "1":
         return fn
     try:
         import numba
     except ImportError:  # pragma: no cover - numba is a dependency
         return fn
-    return numba.njit(cache=_cache_ok(), nogil=True, error_model="numpy")(fn)
+    flags = {"fastmath": {"contract"}} if contract else {}
+    return numba.njit(cache=_cache_ok(), nogil=True, error_model="numpy", **flags)(fn)
 
 
 @functools.lru_cache(maxsize=1)

@@ -488,7 +488,7 @@ def _bones_ok(T):  # pragma: no cover - compiled
 _BLOCK = 256
 
 
-@kernel
+@kernel(contract=True)
 def _lbs_by_bone_kernel(PT, WT, T, out):  # pragma: no cover - compiled
     """u = sum_b w_b (T_b p) bone by bone over blocks of vertices, for few bones.
 
