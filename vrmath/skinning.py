@@ -424,54 +424,6 @@ def skinning_transforms(pose: ArrayLike, inverse_bind: ArrayLike) -> FloatArray:
 # kernels
 # --------------------------------------------------------------------------------------
 @kernel
-def _check_weights_kernel(idx, W, n_bones, tol):  # pragma: no cover - compiled
-    """(status, most non-zero influences of a vertex, highest bone used) of the weights."""
-    kmax, top = 0, -1
-    for v in range(idx.shape[0]):
-        total = 0.0
-        count = 0
-        for k in range(idx.shape[1]):
-            w = W[v, k]
-            if w != w:
-                return _NONFINITE, 0, 0
-            if w == 0.0:
-                continue
-            if w < 0.0:
-                return _NEGATIVE, 0, 0
-            b = idx[v, k]
-            if b < 0 or (n_bones >= 0 and b >= n_bones):
-                return _BAD_INDEX, 0, 0
-            total += w
-            count += 1
-            top = max(top, b)
-        if not abs(total - 1.0) <= tol:
-            return _NONFINITE if total != total else _BAD_SUM, 0, 0
-        kmax = max(kmax, count)
-    return _OK, kmax, top
-
-
-@kernel
-def _compact_kernel(idx, W, idx_out, w_out, by_bone):  # pragma: no cover - compiled
-    """Each vertex's non-zero influences first (padding: weight 0 on its first bone);
-    with ``by_bone`` of shape (B, V) also the dense weights transposed."""
-    for v in range(idx.shape[0]):
-        j = 0
-        for k in range(idx.shape[1]):
-            if W[v, k] != 0.0:
-                idx_out[v, j] = idx[v, k]
-                w_out[v, j] = W[v, k]
-                j += 1
-        for k in range(j, idx_out.shape[1]):
-            idx_out[v, k] = idx_out[v, 0] if j > 0 else 0
-            w_out[v, k] = 0.0
-        if by_bone.shape[0]:
-            for b in range(by_bone.shape[0]):
-                by_bone[b, v] = 0.0
-            for k in range(j):
-                by_bone[idx_out[v, k], v] += w_out[v, k]
-
-
-@kernel
 def _bones_ok(T):  # pragma: no cover - compiled
     """True if every bone matrix is finite with bottom row [0, 0, 0, 1] (to 1e-9)."""
     for b in range(T.shape[0]):
@@ -742,20 +694,21 @@ class Skin:
     def __init__(self, vertices: ArrayLike, weights: Any, *, normals: ArrayLike | None = None):
         self._P, self._N = _rest(vertices, normals)
         idx, w, dense = _as_weights(weights, self._P.shape[0], None)
-        n_bones = w.shape[1] if dense else -1
-        status, kmax, top = _check_weights_kernel(idx, w, n_bones, WEIGHT_SUM_TOL)
-        if status != _OK:
-            _weights_problem(idx, w, dense, n_bones if dense else None, "weights")
+        validate_weights(w if dense else (idx, w), w.shape[1] if dense else None)
+        used = w != 0
         self.n_vertices = self._P.shape[0]
-        self.n_bones = int(w.shape[1] if dense else top + 1)
+        self.n_bones = int(w.shape[1] if dense else idx[used].max(initial=-1) + 1)
         self._dense = dense
-        P = self._P
-        k = max(int(kmax), 1)
-        self._idx = np.zeros((P.shape[0], k), dtype=np.int64)
-        self._w = np.zeros((P.shape[0], k))
+        # each vertex's non-zero influences first (a stable sort keeps their order, so
+        # the dominant bone of DQS is the same), trailing all-zero columns dropped
+        order = np.argsort(~used, axis=1, kind="stable")[:, :max(int(used.sum(axis=1).max(initial=0)), 1)]
+        self._idx = np.ascontiguousarray(np.take_along_axis(idx, order, axis=1))
+        self._w = np.ascontiguousarray(np.take_along_axis(w, order, axis=1))
         by_bone = self.n_bones <= _BY_BONE and self._N is None
-        self._WT = np.zeros((self.n_bones if by_bone else 0, P.shape[0]))
-        _compact_kernel(idx, w, self._idx, self._w, self._WT)
+        self._WT = np.zeros((self.n_bones if by_bone else 0, self.n_vertices))
+        if by_bone:
+            rows = np.broadcast_to(np.arange(self.n_vertices)[:, None], idx.shape)
+            np.add.at(self._WT, (idx[used], rows[used]), w[used])
         self._PT = np.ascontiguousarray(self._P.T) if by_bone else None
 
     def _bones(self, bone_transforms: ArrayLike) -> FloatArray:
