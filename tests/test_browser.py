@@ -207,6 +207,24 @@ def open_and_run(ctx, lab, notebook: str, n_scenes: int):
     return page
 
 
+def watch_next_frame(page, scene: int, var: str, from_key: bool = False) -> None:
+    """Arm ``window[var] = {t0, t1}``: t1 is when scene ``scene``'s next frame is decoded;
+    t0 is now, or with ``from_key`` the next key press."""
+    page.evaluate("""([i, v, fromKey]) => {
+        const img = document.querySelectorAll('img.vrmath-scene')[i];
+        window[v] = {t0: fromKey ? 0 : performance.now(), t1: 0, src: img.src};
+        if (fromKey)
+            document.addEventListener('keydown', () => { window[v].t0 = performance.now(); },
+                                      {capture: true, once: true});
+        const obs = new MutationObserver(() => {
+            if (img.src === window[v].src) return;
+            obs.disconnect();
+            img.decode().then(() => { window[v].t1 = performance.now(); });
+        });
+        obs.observe(img, {attributes: true, attributeFilter: ['src']});
+    }""", [scene, var, from_key])
+
+
 def move_slider(page, scene: int, label: str, presses: int = PRESSES) -> tuple[list, list]:
     """Press ArrowRight on a slider ``presses`` times; frames and latencies (ms)."""
     img = page.locator("img.vrmath-scene").nth(scene)
@@ -219,18 +237,7 @@ def move_slider(page, scene: int, label: str, presses: int = PRESSES) -> tuple[l
     frames = [png_to_array(img.screenshot())]
     latencies = []
     for _ in range(presses):
-        page.evaluate("""(i) => {
-            const img = document.querySelectorAll('img.vrmath-scene')[i];
-            window.__vr = {t0: 0, t1: 0, src: img.src};
-            document.addEventListener('keydown', () => { window.__vr.t0 = performance.now(); },
-                                      {capture: true, once: true});
-            const obs = new MutationObserver(() => {
-                if (img.src === window.__vr.src) return;
-                obs.disconnect();
-                img.decode().then(() => { window.__vr.t1 = performance.now(); });
-            });
-            obs.observe(img, {attributes: true, attributeFilter: ['src']});
-        }""", scene)
+        watch_next_frame(page, scene, "__vr", from_key=True)
         page.keyboard.press("ArrowRight")
         page.wait_for_function("window.__vr.t1 > 0", timeout=10_000)
         latencies.append(page.evaluate("window.__vr.t1 - window.__vr.t0"))
@@ -354,16 +361,7 @@ def drag_turns_the_view(page, scene: int, name: str, capsys) -> None:
     # The first drag of a fresh page can come before ipyevents has attached its
     # listeners (its extension loads on first use): drag again then, and say so.
     for attempt in range(1, 4):
-        page.evaluate("""(i) => {
-            const img = document.querySelectorAll('img.vrmath-scene')[i];
-            window.__drag = {t0: performance.now(), t1: 0, src: img.src};
-            const obs = new MutationObserver(() => {
-                if (img.src === window.__drag.src) return;
-                obs.disconnect();
-                img.decode().then(() => { window.__drag.t1 = performance.now(); });
-            });
-            obs.observe(img, {attributes: true, attributeFilter: ['src']});
-        }""", scene)
+        watch_next_frame(page, scene, "__drag")
         page.mouse.move(x, y)
         page.mouse.down()
         page.mouse.move(x + 60, y + 10, steps=6)

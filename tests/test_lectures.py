@@ -24,21 +24,32 @@ def test_the_core_lectures_are_there():
     assert all(name in stems for name in EXPECTED), stems
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("name", NAMES)
-def test_lecture_executes_headless(name):
+def execute(name: str, **env: str | None) -> nbformat.NotebookNode:
+    """Run lecture ``name`` headless in a kernel whose environment has ``env`` applied
+    (a value of None removes the variable); the executed notebook."""
     from nbclient import NotebookClient
 
     nb = nbformat.read(LECTURES / name, as_version=4)
     env_backup = dict(os.environ)
     os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkOSOpenGLRenderWindow"
-    os.environ.pop("VRMATH_VIZ_BACKEND", None)     # the live (widget) path, as in JupyterLab
+    for k, v in env.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
     try:
         NotebookClient(nb, timeout=120, kernel_name="python3",
                        resources={"metadata": {"path": str(LECTURES)}}).execute()
     finally:
         os.environ.clear()
         os.environ.update(env_backup)
+    return nb
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", NAMES)
+def test_lecture_executes_headless(name):
+    nb = execute(name, VRMATH_VIZ_BACKEND=None)     # the live (widget) path, as in JupyterLab
     scenes = 0
     for cell in nb.cells:
         if cell.cell_type != "code":
@@ -59,18 +70,7 @@ def test_lecture_executes_headless(name):
 @pytest.mark.parametrize("name", ["05_imu_sensor_fusion.ipynb", "07_morphing.ipynb"])
 def test_lecture_falls_back_to_generated_data(name, tmp_path):
     """Without the shared data the lectures use the simulated IMU and the procedural face."""
-    from nbclient import NotebookClient
-
-    nb = nbformat.read(LECTURES / name, as_version=4)
-    env_backup = dict(os.environ)
-    os.environ["VTK_DEFAULT_OPENGL_WINDOW"] = "vtkOSOpenGLRenderWindow"
-    os.environ["VRMATH_DATA"] = str(tmp_path / "no-data-here")
-    try:
-        NotebookClient(nb, timeout=120, kernel_name="python3",
-                       resources={"metadata": {"path": str(LECTURES)}}).execute()
-    finally:
-        os.environ.clear()
-        os.environ.update(env_backup)
+    nb = execute(name, VRMATH_DATA=str(tmp_path / "no-data-here"))
     text = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code"
                    for o in c.outputs if o.output_type == "stream")
     expected = "simulated recording" if name.startswith("05") else "procedural face"
