@@ -35,15 +35,22 @@ c.CourseDirectory.ignore = [
     ".ipynb_checkpoints", "*.pyc", "__pycache__", "feedback",
     "*.py", "*.pth", "*.so", "*.pyd", "*.db", "*.sqlite",
 ]
-# The course list of the JupyterLab extension needs an exchange folder.
-c.Exchange.root = str(GRADING / "exchange")
+# The course list of the JupyterLab extension needs an exchange folder (tools/bootstrap.sh
+# creates it); on a hub, deploy/jupyterhub_config.py points VRMATH_EXCHANGE_DIR at the
+# class's shared exchange.
+c.Exchange.root = os.environ.get("VRMATH_EXCHANGE_DIR") or str(GRADING / "exchange")
 c.Exchange.path_includes_course = True
 
 # An infinite loop must not hold a class's grading hostage.
 c.Execute.timeout = 20
-# Correct code may warn (numba, GimbalLockWarning, ...); stderr would otherwise zero a cell.
+# nbgrader scores a test cell 0 if anything at all reached stderr, but correct code may
+# write there (warnings, logging, a tqdm progress bar). The set-up cells send Python's
+# sys.stderr to stdout (vrmath.grading.checks.stderr_to_stdout), so the text stays in the
+# feedback; whatever still reaches stderr (a C library writing to file descriptor 2, a
+# student's own sys.stderr = sys.__stderr__) is dropped here before the cell is scored.
+# Failures are exceptions (error outputs), never stderr, so nothing that fails is hidden.
 c.IgnorePattern.enabled = True
-c.IgnorePattern.pattern = r"(?m)^.*\b\w*Warning\b"
+c.IgnorePattern.pattern = r"(?s).*"      # matches every text, the empty one too
 # Deleted or metadata-stripped test cells are put back and graded, not silently skipped;
 # tampered metadata (unlocked, renamed, re-pointed test cells) is repaired first, so that
 # such a submission is graded instead of failing.
