@@ -338,6 +338,136 @@ def test_mvp_scene_projects_like_the_closed_form_and_reacts_to_the_head(tmp_path
         s.close()
 
 
+def _clip_oracle_inside(c):
+    """Inside the view volume, written out plane by plane (independent of CLIP_PLANES)."""
+    x, y, z, w = c[..., 0], c[..., 1], c[..., 2], c[..., 3]
+    return (np.abs(x) <= w) & (np.abs(y) <= w) & (np.abs(z) <= w) & (w > 0)
+
+
+clip_coord = st.floats(-3.0, 3.0, allow_nan=False, width=32)
+
+
+@settings(max_examples=150, deadline=None)
+@given(tri=st.lists(st.tuples(clip_coord, clip_coord, clip_coord, st.floats(-1.0, 3.0, width=32)),
+                    min_size=3, max_size=3))
+def test_clipped_triangle_is_exactly_the_part_inside_the_view_volume(tri):
+    """Oracle: sample the triangle by barycentric coordinates, keep what is inside."""
+    from vrmath.viz.mvp import clip_triangles
+
+    T = np.array(tri, dtype=np.float64)
+    sv = np.linalg.svd(T, compute_uv=False)
+    if sv[2] < 1e-3 * max(sv[0], 1e-12):
+        return                                  # (nearly) degenerate: no area to compare
+    pts, polys, parent = clip_triangles(T, [[0, 1, 2]])
+    assert len(polys) == len(parent) <= 1
+    rng = np.random.default_rng(0)
+    b = rng.dirichlet([1.0, 1.0, 1.0], 20000)
+    inside = _clip_oracle_inside(b @ T)
+    if not polys:
+        assert inside.mean() < 0.002
+        return
+    poly = pts[polys[0]]
+    # every vertex is inside the volume (w > 0) and on the triangle
+    x, y, z, w = poly.T
+    assert (w > 0).all()
+    assert (np.abs(poly[:, :3]) <= w[:, None] * (1 + 1e-9) + 1e-12).all()
+    bary, *_ = np.linalg.lstsq(T.T, poly.T, rcond=None)
+    assert np.allclose(bary.T @ T, poly, atol=1e-9)
+    assert (bary > -1e-7).all() and np.allclose(bary.sum(axis=0), 1.0)
+    # its area (in the triangle's barycentric plane) is the share of samples inside
+    u, v = bary[1], bary[2]
+    area = 0.5 * abs(np.dot(u, np.roll(v, -1)) - np.dot(v, np.roll(u, -1)))
+    assert abs(area / 0.5 - inside.mean()) < 0.02, (area / 0.5, inside.mean())
+
+
+def test_clip_triangles_keeps_inside_drops_outside_and_checks_its_arguments():
+    from vrmath.viz.mvp import clip_triangles
+
+    c = np.array([[0, 0, 0, 1], [0.5, 0, 0, 1], [0, 0.5, 0, 1],      # inside
+                  [2, 2, 0, 1], [3, 2, 0, 1], [2, 3, 0, 1],          # off to the right
+                  [0, 0, 0, -1], [0.1, 0, 0, -1], [0, 0.1, 0, -1]],  # behind the eye
+                 dtype=np.float64)
+    pts, polys, parent = clip_triangles(c, [[0, 1, 2], [3, 4, 5], [6, 7, 8]])
+    assert parent.tolist() == [0] and polys[0].tolist() == [0, 1, 2]
+    with pytest.raises(ValueError, match="triangles must index the 9 vertices"):
+        clip_triangles(c, [[0, 1, 9]])
+    with pytest.raises(ValueError, match=r"triangles must be integer indices of shape \(m, 3\)"):
+        clip_triangles(c, [[0.0, 1.0, 2.0]])
+
+
+def _saturated(img):
+    a = img.astype(int)
+    return (a.max(axis=2) - a.min(axis=2)) > 60
+
+
+def test_mvp_scene_draws_nothing_outside_the_screen():
+    """Yaw 40, roll 30 deg: the red and blue boxes cross the screen's edge; the right
+    view shows only their parts inside [-1, 1]^2 (the boxes are strongly coloured,
+    the screen, its edge and the text are not)."""
+    s = viz.MVPScene(window_size=(480, 240))
+    try:
+        s.set_values(yaw=40.0, pitch=0.0, roll=30.0, x=0.0, fov=60.0)
+        right = s.screenshot()[:, 240:]
+        # the screen [-1, 1]^2 in a viewport of half-height parallel_scale = 1.25
+        lo, hi = int(120 - 96) - 2, int(120 + 96) + 2
+        outside = np.ones(right.shape[:2], bool)
+        outside[lo:hi, lo:hi] = False
+        assert _saturated(right)[~outside].mean() > 0.02, "no box on the screen at all?"
+        assert _saturated(right)[outside].sum() == 0
+        # the blue box really crosses the edge: some of its vertices are off screen
+        ndc = s.ndc("blue box")
+        assert (np.abs(ndc[:, :2]) > 1).any() and (np.abs(ndc[:, :2]) < 1).all(axis=1).any()
+        assert s.readouts["info"] == "0 of 4 objects wholly on screen"
+    finally:
+        s.close()
+
+
+def test_mvp_scene_takes_matrices_from_outside():
+    """An exercise passes the student's functions or matrices; the scene uses them."""
+    calls = []
+
+    def my_view(eye, yaw, pitch, roll):
+        calls.append((eye.tolist(), yaw, pitch, roll))
+        return vrmath.view_matrix(eye, yaw, pitch, roll)
+
+    ortho = vrmath.orthographic(-3.0, 3.0, -3.0, 3.0, 0.1, 20.0)
+    moved = vrmath.translation([0.0, 1.6, -3.0])
+    s = viz.MVPScene(window_size=(320, 160), view=my_view, projection=ortho,
+                     model={"red box": moved})
+    try:
+        s.set_values(yaw=20.0, pitch=-10.0, roll=5.0, x=0.5)
+        assert calls[-1][0] == [0.5, 1.6, 0.0]
+        assert np.allclose(calls[-1][1:], np.radians([20.0, -10.0, 5.0]))
+        eye, V, P = s.matrices()
+        assert np.allclose(P, ortho)
+        box = s.local["red box"]
+        by_hand = np.c_[box, np.ones(len(box))] @ (ortho @ V @ moved).T
+        assert np.allclose(s.ndc("red box"), by_hand[:, :3] / by_hand[:, 3:])
+        assert np.allclose(s.models["red box"], moved)
+        # orthographic: the view volume is a box, its edges parallel, 6 m by 6 m
+        vol = s.view_volume(depth=4.0)
+        edges = vol[4:] - vol[:4]
+        assert np.allclose(np.cross(edges[0], edges[1:]), 0.0, atol=1e-9)
+        assert np.isclose(np.linalg.norm(vol[1] - vol[0]), 6.0)
+        # a projection function is called with the slider's field of view
+        seen = []
+        s.set_matrices(projection=lambda fovy, aspect, near, far:
+                       seen.append(fovy) or vrmath.perspective(fovy, aspect, near, far))
+        s.set_values(fov=75.0)
+        assert np.isclose(seen[-1], np.radians(75.0))
+        with pytest.raises(ValueError, match=r"projection must have shape \(4, 4\), got shape \(3, 3\)"):
+            s.set_matrices(projection=np.eye(3))
+        with pytest.raises(ValueError, match="model: unknown objects"):
+            s.set_matrices(model={"teapot": np.eye(4)})
+        s.set_matrices(view=lambda *a: np.full((4, 4), np.nan))
+    except ValueError as e:
+        assert "view(eye, yaw, pitch, roll) must be finite" in str(e)
+    else:
+        pytest.fail("a view function returning NaN was accepted")
+    finally:
+        s.close()
+
+
 # --------------------------------------------------------------------------------------
 # skinning and blend shapes
 # --------------------------------------------------------------------------------------

@@ -193,6 +193,7 @@ class Scene:
         self.widgets: dict[str, Any] = {}
         self.readouts: dict[str, str] = {}
         self._text_actors: dict[str, Any] = {}
+        self._text_fit: dict[str, tuple[Any, float, int]] = {}   # renderer, x, base size
         self._image = None
         self.last_refresh_thread: str | None = None
         #: The control values the last frame was rendered with.  A burst of slider
@@ -257,9 +258,12 @@ class Scene:
         # Corner annotations rescale with the window and share one actor per viewport;
         # a plain text actor at a viewport position keeps each readout separate.
         where = _TEXT_POSITIONS.get(position, position)
-        self._text_actors[name] = self.plotter.add_text(
+        actor = self._text_actors[name] = self.plotter.add_text(
             text, position=where, font_size=font_size, color=color, name=name, viewport=True)
+        self._text_fit[name] = (self.plotter.renderer, float(where[0]),
+                                int(actor.GetTextProperty().GetFontSize()))
         self.readouts[name] = text
+        self._fit_readout(name)
 
     def set_readout(self, name: str, text: str, color: Any = None) -> None:
         """Change the text (and optionally the colour) of a readout."""
@@ -268,6 +272,31 @@ class Scene:
         if color is not None:
             actor.prop.color = color
         self.readouts[name] = text
+        self._fit_readout(name)
+
+    #: Smallest font (VTK pixels) a readout is shrunk to so that it fits its viewport.
+    MIN_FONT_PX = 10
+
+    def _fit_readout(self, name: str) -> None:
+        """Shrink a readout's font until its longest line fits the width of its viewport.
+
+        A text actor keeps its font size whatever the window size, so in a narrow
+        scene a long readout would run into the next viewport or off the frame.
+        """
+        actor = self._text_actors[name]
+        renderer, x, base = self._text_fit[name]
+        prop = actor.GetTextProperty()
+        x0, _, x1, _ = renderer.GetViewport()
+        room = (x1 - x0) * self.window_size[0] * (1.0 - x) - 6.0
+        size = base
+        for _ in range(3):
+            prop.SetFontSize(size)
+            box = [0.0] * 4
+            actor.GetBoundingBox(renderer, box)
+            width = box[1] - box[0]
+            if width <= room or size <= self.MIN_FONT_PX:
+                break
+            size = max(self.MIN_FONT_PX, int(size * room / width))
 
     # ---- changing ------------------------------------------------------------------
     def update(self, name: str, points: ArrayLike | None = None,
