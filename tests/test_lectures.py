@@ -1,4 +1,6 @@
-"""Every lecture runs top to bottom headless, and is committed clean and self-consistent."""
+"""Every lecture is committed clean and self-consistent, and runs with and without the shared data.
+
+Running every cell headless is nbval's part (see the repository's ``conftest.py``)."""
 from __future__ import annotations
 
 import json
@@ -13,6 +15,7 @@ REPO = Path(__file__).resolve().parents[1]
 LECTURES = REPO / "lectures"
 NOTEBOOKS = sorted(LECTURES.glob("[0-9][0-9]_*.ipynb"))
 NAMES = [p.name for p in NOTEBOOKS]
+SCENE_CALL = re.compile(r"^(?!plt\.)\w+\.show\(\)\s*$", re.M)   # as in conftest.py
 SLIDE_TYPES = {"slide", "subslide", "fragment", "skip", "notes", "-"}
 EXPECTED = ["00_index", "01_coordinates_and_mvp", "02_euler_angles_and_gimbal_lock",
             "03_quaternions", "04_slerp", "05_imu_sensor_fusion", "06_vertex_blending",
@@ -46,24 +49,14 @@ def execute(name: str, **env: str | None) -> nbformat.NotebookNode:
     return nb
 
 
-@pytest.mark.slow
+# Every lecture runs cell by cell through nbval (the repository's conftest.py and
+# pyproject.toml): a cell that raises, writes to stderr, or shows a scene without a live
+# widget fails as that cell.  Here: that each lecture has a scene for nbval to check.
 @pytest.mark.parametrize("name", NAMES)
-def test_lecture_executes_headless(name):
-    nb = execute(name, VRMATH_VIZ_BACKEND=None)     # the live (widget) path, as in JupyterLab
-    scenes = 0
-    for cell in nb.cells:
-        if cell.cell_type != "code":
-            continue
-        for out in cell.get("outputs", []):
-            assert out.output_type != "error", f"{name}: {out.get('ename')}: {out.get('evalue')}"
-            if out.output_type == "stream":
-                assert out.name != "stderr", f"{name} wrote to stderr:\n{out.text[:500]}"
-            if "application/vnd.jupyter.widget-view+json" in out.get("data", {}):
-                scenes += 1
-        if re.search(r"^(?!plt\.)\w+\.show\(\)\s*$", cell.source, re.M):
-            assert any("application/vnd.jupyter.widget-view+json" in o.get("data", {})
-                       for o in cell.outputs), f"{name}: a scene cell shows no live widget"
-    assert scenes >= 1, f"{name} has no live scene"
+def test_lecture_shows_a_live_scene(name):
+    nb = nbformat.read(LECTURES / name, as_version=4)
+    assert any(SCENE_CALL.search(c.source) for c in nb.cells if c.cell_type == "code"), \
+        f"{name} has no live scene"
 
 
 @pytest.mark.slow
@@ -149,3 +142,43 @@ def test_every_lecture_but_the_index_links_to_an_exercise():
         assert f"(../exercises/{folder.name}/{folder.name}.ipynb)" in text, \
             f"the index does not link to the exercise {folder.name}"
     assert "coming soon" not in text
+
+
+def _notebook(path: Path, *cells: str) -> None:
+    nb = nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(c) for c in cells])
+    nb.metadata["kernelspec"] = {"name": "python3", "display_name": "Python 3", "language": "python"}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    nbformat.write(nb, path)
+
+
+@pytest.mark.slow
+def test_nbval_fails_a_notebook_by_its_cell(tmp_path):
+    """The repository's nbval rules, on small notebooks: each rule can fail a cell."""
+    import subprocess
+    import sys
+
+    _notebook(tmp_path / "lectures" / "raises.ipynb", "x = 1", "1 / 0", "y = 2")
+    _notebook(tmp_path / "lectures" / "warns.ipynb", "import sys; print('oops', file=sys.stderr)")
+    _notebook(tmp_path / "lectures" / "scene.ipynb", "class S:\n    def show(self): return 1\nscene = S()",
+              "scene.show()")
+    _notebook(tmp_path / "exercises" / "ps0_x" / "ps0_x.ipynb",
+              "def f():\n    # YOUR CODE HERE\n    raise NotImplementedError()", "f()", "f(",)
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    env.pop("VRMATH_VIZ_BACKEND", None)
+    run = subprocess.run(
+        [sys.executable, "-m", "pytest", "-p", "conftest", "--nbval-lax", "--nbval-current-env",
+         "-p", "no:cacheprovider", "-rA", "-q", str(tmp_path)],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    out = run.stdout
+    assert run.returncode == 1, out[-3000:]
+
+    def outcome(nb: str, cell: int) -> str:
+        m = re.search(rf"^(PASSED|FAILED|XFAIL|ERROR) \S*{re.escape(nb)}::Cell {cell}\b", out, re.M)
+        return m.group(1) if m else "missing"
+
+    assert [outcome("raises.ipynb", i) for i in range(3)] == ["PASSED", "FAILED", "PASSED"], out[-3000:]
+    assert outcome("warns.ipynb", 0) == "FAILED" and "stderr" in out
+    assert [outcome("scene.ipynb", i) for i in range(2)] == ["PASSED", "FAILED"], out[-3000:]
+    assert "showed no live widget" in out
+    # a released exercise may stop at the student's stub, and nowhere else
+    assert [outcome("ps0_x.ipynb", i) for i in range(3)] == ["PASSED", "XFAIL", "FAILED"], out[-3000:]
