@@ -295,8 +295,10 @@ def test_interpolation_scene_renders_and_follows_t(tmp_path):
         assert s.readouts["t"] == "t = 0.80"
         # the markers sit on the sphere where each method's nose points
         now = s.orientations(0.8)
-        for r, m in zip((1.0, 1.025, 1.05), now):
+        for m in now:
             centre = np.asarray(s.meshes[f"now_{m}"].points).mean(axis=0)
+            r = s.marker_radius[m]
+            assert 1.0 <= r <= 1.1
             assert np.allclose(centre, r * vrmath.quat_rotate(now[m], [0, 0, -1]), atol=1e-3)
     finally:
         s.close()
@@ -639,6 +641,65 @@ def test_imu_scene_plays_back_a_simulated_recording(tmp_path):
         assert_good_frame(b, "IMU scene at 3.5 s")
         assert changed_fraction(a, b) > 0.01
         assert s.readouts["err_robust"].startswith("tilt error ")
+    finally:
+        s.close()
+
+
+def test_imu_error_chart_leaves_gaps_where_the_truth_is_missing():
+    from vrmath import fusion
+
+    q = vrmath.euler_to_quat(np.c_[np.linspace(0, 2, 3001), 0.4 * np.sin(np.linspace(0, 6, 3001)),
+                                   np.zeros(3001)], "YXZ")
+    rec = fusion.simulate_imu(q, 100.0)
+    rec.orientation[1000:1400] = np.nan          # the optical markers lost for 4 s
+    s = viz.ImuScene(rec, source="test", window_size=(450, 300), max_plot_points=500)
+    try:
+        lines = [p for p in s.chart.plots() if p.label in viz.imu.METHODS]
+        assert len(lines) == len(viz.imu.METHODS)
+        for line in lines:
+            x, y = np.asarray(line.x), np.asarray(line.y)
+            lost = (x >= 10.0) & (x < 14.0 - 0.06)
+            assert lost.sum() > 50 and np.isnan(y[lost]).all(), line.label
+            assert np.isfinite(y[(x < 9.9) | (x > 14.1)]).all(), line.label
+            # the worst of each thinned block is drawn, not an arbitrary sample
+            err = s.err[line.label]
+            assert np.nanmax(y) == np.nanmax(err)
+        s.set_values(time=12.0)
+        assert "no reference" in s.readouts["err_robust"]
+    finally:
+        s.close()
+
+
+def _text_outside_its_viewport(s):
+    """Readouts whose drawn text leaves their viewport, with their boxes (pixels)."""
+    bad = []
+    w, h = s.window_size
+    for name, actor in s._text_actors.items():
+        renderer = s._text_fit[name][0]
+        x0, y0, x1, y1 = renderer.GetViewport()
+        box = [0.0] * 4
+        actor.GetBoundingBox(renderer, box)          # relative to the text's anchor
+        ax, ay = actor.GetPositionCoordinate().GetComputedDisplayValue(renderer)
+        box = [box[0] + ax, box[1] + ax, box[2] + ay, box[3] + ay]
+        if box[1] - box[0] > 0 and not (x0 * w - 1 <= box[0] and box[1] <= x1 * w + 1
+                                        and y0 * h - 1 <= box[2] and box[3] <= y1 * h + 1):
+            bad.append((name, s.readouts[name], [round(v) for v in box]))
+    return bad
+
+
+@pytest.mark.parametrize("make", [
+    lambda w: viz.ImuScene(viz.simulated_recording(duration=5.0), window_size=(w, 0.62 * w)),
+    lambda w: viz.SkinningScene(window_size=(w, 0.45 * w), n_around=16, n_along=20),
+    lambda w: viz.MVPScene(window_size=(w, w // 2)),
+    lambda w: EulerScene(window_size=(w, w // 2)),
+    lambda w: InterpolationScene(window_size=(w, 2 * w // 3)),
+], ids=["imu", "skinning", "mvp", "euler", "interpolation"])
+@pytest.mark.parametrize("width", [480, 640, 900])
+def test_readouts_stay_inside_their_viewports(make, width):
+    s = make(width)
+    try:
+        s.refresh()
+        assert not _text_outside_its_viewport(s)
     finally:
         s.close()
 

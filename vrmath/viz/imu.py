@@ -116,13 +116,30 @@ def _given_estimates(given: dict[str, Any] | None, n: int) -> dict[str, NDArray[
         out[name] = a
     return out
 
+def _plot_blocks(t: NDArray[np.float64], err: NDArray[np.float64], max_points: int
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """At most about ``max_points`` points of an error curve: the worst error of each block.
+
+    A block with a sample without truth (NaN) stays NaN, so a gap in the reference
+    stays a gap in the chart however much the curve is thinned; the maximum (not every
+    k-th sample) keeps short spikes visible.
+    """
+    step = max(1, len(err) // max(1, max_points))
+    nb = len(err) // step
+    if nb == 0:
+        return t, err
+    e = err[: nb * step].reshape(nb, step).max(axis=1)    # NaN anywhere in a block: NaN
+    return t[: nb * step: step], e
+
+
 class ImuScene(_RigidScene):
     """Play back an IMU recording: four estimates beside the truth, with a time slider.
 
     Top row: the motion-capture truth, gyro only, accelerometer only.  Bottom row: the
     complementary filter, the robust filter, and the inclination error of each estimate
-    over time (:func:`vrmath.fusion.inclination_error`, degrees) with a marker at the
-    slider's time.  The estimates are turned about the vertical to the truth's heading
+    over time (:func:`vrmath.fusion.inclination_error`, degrees; the worst of each short
+    block when thinned, with gaps where the motion-capture truth is missing) with a
+    marker at the slider's time.  The estimates are turned about the vertical to the truth's heading
     (:func:`vrmath.fusion.align_heading`): the accelerometer cannot know the heading and
     the gyro's drifts, and the lecture is about the tilt.
 
@@ -194,25 +211,30 @@ class ImuScene(_RigidScene):
                                    j_size=2.4, i_resolution=6, j_resolution=6)
             self.add_mesh(f"floor_{name}", floor, color="#f0f0f0", show_edges=True,
                           edge_color="#cccccc", normals=False)
-            self.add_readout(f"title_{name}", title, font_size=9)
+            # each title in its method's colour: the chart's legend, also when it is hidden
+            self.add_readout(f"title_{name}", title, font_size=9,
+                             color=COLORS.get(name, "black"))
             if name != "truth":
                 self.add_readout(f"err_{name}", "", position="lower_left", font_size=9)
             self.plotter.camera_position = cam
 
         self.subplot(1, 2)
         t = np.arange(n) * rec.dt
-        step = max(1, n // max_plot_points)
         chart = self._pv.Chart2D(x_label="time (s)", y_label="inclination error (deg)")
         top = 0.0
         for m in METHODS:
-            e = np.nan_to_num(self.err[m][::step], nan=0.0)
-            chart.line(t[::step], e, color=COLORS[m], width=2.0, label=m)
-            top = max(top, float(np.percentile(e, 99.5)))
+            tb, e = _plot_blocks(t, self.err[m], max_plot_points)
+            # NaN where the truth is missing: VTK's line breaks there, a gap, not 0 deg
+            chart.line(tb, e, color=COLORS[m], width=2.0, label=m)
+            if np.isfinite(e).any():
+                top = max(top, float(np.nanpercentile(e, 99.5)))
         self._top = min(max(5.0, 1.1 * top), 90.0)
         t0 = self.widgets["time"].value
         self._tline = chart.line([t0, t0], [0.0, self._top], color="black", width=1.0, style="--")
         chart.x_range = [0.0, float(t[-1])]
         chart.y_range = [0.0, self._top]
+        # a small chart is all legend: the coloured panel titles say which line is which
+        chart.legend_visible = window_size[1] / 2 >= 250
         self.plotter.add_chart(chart)
         self.chart = chart
         self.subplot(0, 0)
@@ -232,6 +254,6 @@ class ImuScene(_RigidScene):
             self.pose(m, self.q[m][i])
             e = self.err[m][i]
             now = "no reference" if np.isnan(e) else f"{e:.1f} deg"
-            self.set_readout(f"err_{m}", f"tilt error {now} (RMSE {self.rmse[m]:.1f} deg)")
+            self.set_readout(f"err_{m}", f"tilt error {now}\nRMSE {self.rmse[m]:.1f} deg")
         t = self.widgets["time"].value
         self._tline.update([t, t], [0.0, self._top])

@@ -362,14 +362,22 @@ class InterpolationScene(_RigidScene):
                       color="#dddddd", opacity=0.25, normals=False)
         self.add_mesh("equator", pv.Circle(radius=1.0, resolution=96).rotate_x(90, inplace=False)
                       .extract_feature_edges(boundary_edges=True), color="#bbbbbb", normals=False)
+        dot_size = {"slerp": 0.036, "nlerp": 0.022, "Euler": 0.028}
+        # the markers at the current t: nlerp's (small) outside slerp's (large), on a ray
+        # through its nose, so that it shows when the two are at the same place
+        now_size = {"slerp": 0.065, "nlerp": 0.04, "Euler": 0.05}
+        #: Distance of each method's current-t marker from the centre.
+        self.marker_radius = {"slerp": 1.0, "nlerp": 1.08, "Euler": 1.05}
         for r, (m, qs) in zip((1.0, 1.025, 1.05), self.paths.items()):
             nose = r * quat_rotate(qs, NOSE)
             self.add_mesh(f"path_{m}", pv.lines_from_points(nose).tube(radius=0.012),
                           color=METHOD_COLORS[m], normals=False)
-            dots = pv.PolyData(nose[::10]).glyph(geom=pv.Sphere(radius=0.028), scale=False,
-                                                 orient=False)
+            # slerp and nlerp share one arc: the dots further out are smaller, so that
+            # every method's dots show, none hidden under another's
+            dots = pv.PolyData(nose[::10]).glyph(geom=pv.Sphere(radius=dot_size[m]),
+                                                 scale=False, orient=False)
             self.add_mesh(f"dots_{m}", dots, color=METHOD_COLORS[m], normals=False)
-            self.add_body(f"now_{m}", pv.Sphere(radius=0.06).triangulate(),
+            self.add_body(f"now_{m}", pv.Sphere(radius=now_size[m]).triangulate(),
                           color=METHOD_COLORS[m], specular=0.4)
         # slerp turns about one fixed world axis, that of q1 q0*: the slerp nose moves on
         # a circle about it (a great circle only if the nose is perpendicular to it).
@@ -377,9 +385,10 @@ class InterpolationScene(_RigidScene):
         self.add_mesh("slerp_axis", pv.Line(-1.3 * self.slerp_axis, 1.3 * self.slerp_axis)
                       .tube(radius=0.008), color="#555555", normals=False)
         self.add_body("plane", airplane(1.7), scalars="rgb", rgb=True, specular=0.3)
-        self.add_readout("legend", "nose path: slerp (orange), nlerp (purple), Euler (teal)",
+        self.add_readout("legend", "nose paths: slerp (orange),\nnlerp (purple), Euler (teal)",
                          font_size=8)
-        self.add_readout("t", "", position="lower_left", font_size=9)
+        # lower right: clear of the film strip's caption right below this viewport
+        self.add_readout("t", "", position="lower_right", font_size=10)
         # Look at the middle of the paths from outside, a little from the side.
         mid = quat_rotate(self.paths["slerp"][50], NOSE)
         side = np.cross(mid, [0.0, 1.0, 0.0])
@@ -398,14 +407,15 @@ class InterpolationScene(_RigidScene):
                 self.add_body(name, airplane(0.9), scalars="rgb", rgb=True)
                 self.pose(name, q, (1.15 * c - 2.3, self.rows[m], 0.0))
             self.add_body(f"strip_{m}_now", airplane(0.9), color=METHOD_COLORS[m], specular=0.4)
-        labels = pv.PolyData(np.array([[-3.3, y, 0.0] for y in self.rows.values()]))
+        labels = pv.PolyData(np.array([[-3.7, y, 0.0] for y in self.rows.values()]))
         self.plotter.add_point_labels(labels, list(self.rows), font_size=11, point_size=1,
                                       shape=None, text_color="black", show_points=False,
                                       always_visible=True)
         self.add_readout("strip", "the airplane at t = 0, 1/4, 1/2, 3/4, 1 and (right) now",
                          font_size=8)
-        self.plotter.camera_position = [(0.7, 2.0, 8.0), (0.7, 0.0, 0.0), (0, 1, 0)]
-        self.plotter.camera.zoom(1.2)
+        # aimed a little above the middle row: room for the caption over the top row
+        self.plotter.camera_position = [(0.7, 2.3, 8.0), (0.7, 0.3, 0.0), (0, 1, 0)]
+        self.plotter.camera.zoom(1.1)
 
         # Right: angular speed along each path.
         self.subplot(0, 1)
@@ -433,8 +443,8 @@ class InterpolationScene(_RigidScene):
     def apply(self) -> None:
         t = float(self.widgets["t"].value)
         now = self.orientations(t)
-        for r, (m, q) in zip((1.0, 1.025, 1.05), now.items()):
-            self.pose(f"now_{m}", quat_identity(), r * quat_rotate(q, NOSE))
+        for m, q in now.items():
+            self.pose(f"now_{m}", quat_identity(), self.marker_radius[m] * quat_rotate(q, NOSE))
             self.pose(f"strip_{m}_now", q, (4.2, self.rows[m], 0.0))
         self.pose("plane", now["slerp"])
         self._tline.update([t, t], [0.0, self._top])

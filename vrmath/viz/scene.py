@@ -36,9 +36,11 @@ from .._validate import as_float_array, check_finite
 
 __all__ = ["Scene", "in_kernel", "frame_stats", "BACKENDS"]
 
-#: Readout positions by name, as fractions of the viewport (x, y of the text's corner).
-_TEXT_POSITIONS = {"upper_left": (0.015, 0.94), "lower_left": (0.015, 0.02),
-                   "upper_right": (0.6, 0.94), "lower_right": (0.6, 0.02)}
+#: Readout positions by name, as fractions of the viewport (x, y of the text's corner:
+#: the top left corner for the upper ones, so that they stay inside however large the
+#: font or however many lines; the bottom left corner for the lower ones).
+_TEXT_POSITIONS = {"upper_left": (0.015, 0.985), "lower_left": (0.015, 0.02),
+                   "upper_right": (0.6, 0.985), "lower_right": (0.6, 0.02)}
 
 #: Backends :meth:`Scene.show` understands.
 BACKENDS = ("widget", "static", "html")
@@ -260,6 +262,8 @@ class Scene:
         where = _TEXT_POSITIONS.get(position, position)
         actor = self._text_actors[name] = self.plotter.add_text(
             text, position=where, font_size=font_size, color=color, name=name, viewport=True)
+        if isinstance(position, str) and position.startswith("upper"):
+            actor.GetTextProperty().SetVerticalJustificationToTop()
         self._text_fit[name] = (self.plotter.renderer, float(where[0]),
                                 int(actor.GetTextProperty().GetFontSize()))
         self.readouts[name] = text
