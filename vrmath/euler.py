@@ -31,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
 from ._validate import as_float_array, check_finite, check_seq, check_unit
-from .quaternion import quat_from_matrix, quat_to_matrix
+from .quaternion import _raise_status, quat_from_matrix, quat_to_matrix
 
 __all__ = [
     "GimbalLockWarning",
@@ -84,10 +84,11 @@ def euler_to_quat(angles: ArrayLike, seq: str) -> NDArray[np.float64]:
     array([0.707107, 0.      , 0.707107, 0.      ])
     """
     (i, j, k), intrinsic = check_seq(seq)
-    a = _angles(angles)
+    a = as_float_array(angles, "angles", last=3)
     rows = np.ascontiguousarray(a.reshape(-1, 3))
     out = np.empty((rows.shape[0], 4))
-    K.euler_to_quat(rows, i, j, k, intrinsic, out)
+    # the kernel checks the angles as it reads them (no separate pass over memory)
+    _raise_status(K.euler_to_quat(rows, i, j, k, intrinsic, out), [a], ["angles"])
     return out.reshape(a.shape[:-1] + (4,))
 
 
@@ -143,15 +144,14 @@ def quat_to_euler(q: ArrayLike, seq: str, *, lock_tol: float = LOCK_TOL) -> NDAr
     """
     (i, j, k), intrinsic = check_seq(seq)
     qa = as_float_array(q, "q", last=4)
-    check_finite(qa, "q")
-    check_unit(qa, "q")
     tol = float(lock_tol)
     if not (0.0 <= tol < 0.5):
         raise ValueError(f"lock_tol must be in [0, 0.5) radians, got {lock_tol!r}")
     rows = np.ascontiguousarray(qa.reshape(-1, 4))
     out = np.empty((rows.shape[0], 3))
     locked = np.zeros(rows.shape[0], dtype=np.bool_)
-    K.quat_to_euler(rows, i, j, k, intrinsic, tol, out, locked)
+    _raise_status(K.quat_to_euler(rows, i, j, k, intrinsic, tol, out, locked), [qa], ["q"],
+                  units=(0,))
     n = int(locked.sum())
     if n:
         warnings.warn(

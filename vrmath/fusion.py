@@ -43,7 +43,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import kernel
+from ._kernels import (conj, gyro_step, kernel, low_pass, normalize4, put3, put4, qmul, qrot,
+                       row3, row4, tilt_correction)
 from ._validate import as_float_array, check_finite, check_unit
 from .frames import WORLD_UP
 from .quaternion import (
@@ -214,77 +215,31 @@ def _q0(q0: ArrayLike | None, accel: FloatArray | None) -> FloatArray:
 
 
 # --------------------------------------------------------------------------------------
-# kernels: plain Python that mirrors the formulas, compiled by numba on first use
+# kernels: the formulas of vrmath._kernels, one sample after the other
 # --------------------------------------------------------------------------------------
 @kernel
 def _integrate_kernel(gyro, dt, q0, out):  # pragma: no cover - compiled
     """``q_n = q_{n-1} q(|w_n| dt_n, w_n / |w_n|)``, renormalised every step."""
-    qw, qx, qy, qz = q0[0], q0[1], q0[2], q0[3]
+    q = (q0[0], q0[1], q0[2], q0[3])
     for n in range(gyro.shape[0]):
-        wx, wy, wz = gyro[n, 0], gyro[n, 1], gyro[n, 2]
-        h = dt[n]
-        # the step rotation q(|w| h, w / |w|) = [cos(|w| h / 2), sin(|w| h / 2) w / |w|]
-        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-        c = math.cos(0.5 * wn * h)
-        s = math.sin(0.5 * wn * h) / wn if wn > 1e-12 else 0.5 * h  # sin(x)/|w| -> h/2
-        dw, dx, dy, dz = c, s * wx, s * wy, s * wz
         # q <- q d: the body-frame rate acts on the right
-        w = qw * dw - qx * dx - qy * dy - qz * dz
-        x = qw * dx + qx * dw + qy * dz - qz * dy
-        y = qw * dy - qx * dz + qy * dw + qz * dx
-        z = qw * dz + qx * dy - qy * dx + qz * dw
-        inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        qw, qx, qy, qz = w * inv, x * inv, y * inv, z * inv
-        out[n, 0], out[n, 1], out[n, 2], out[n, 3] = qw, qx, qy, qz
+        q = normalize4(qmul(q, gyro_step(row3(gyro, n), dt[n])))
+        put4(out, n, q)
 
 
 @kernel
 def _complementary_kernel(gyro, accel, dt, alpha, q0, out):  # pragma: no cover - compiled
     """The lecture's quaternion complementary filter, one sample at a time."""
-    qw, qx, qy, qz = q0[0], q0[1], q0[2], q0[3]
-    k = 1.0 - alpha
+    q = (q0[0], q0[1], q0[2], q0[3])
     for n in range(gyro.shape[0]):
         # 1. gyro step: q_gyro = q_prev q(|w| dt, w / |w|)
-        wx, wy, wz = gyro[n, 0], gyro[n, 1], gyro[n, 2]
-        h = dt[n]
-        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-        c = math.cos(0.5 * wn * h)
-        s = math.sin(0.5 * wn * h) / wn if wn > 1e-12 else 0.5 * h
-        dw, dx, dy, dz = c, s * wx, s * wy, s * wz
-        gw = qw * dw - qx * dx - qy * dy - qz * dz
-        gx = qw * dx + qx * dw + qy * dz - qz * dy
-        gy = qw * dy - qx * dz + qy * dw + qz * dx
-        gz = qw * dz + qx * dy - qy * dx + qz * dw
-        # 2. accelerometer to the world frame: a_w = q_gyro a q_gyro*
-        #    (as v + w t + u x t with t = 2 u x v)
-        ax, ay, az = accel[n, 0], accel[n, 1], accel[n, 2]
-        tx = 2.0 * (gy * az - gz * ay)
-        ty = 2.0 * (gz * ax - gx * az)
-        tz = 2.0 * (gx * ay - gy * ax)
-        awx = ax + gw * tx + gy * tz - gz * ty
-        awy = ay + gw * ty + gz * tx - gx * tz
-        awz = az + gw * tz + gx * ty - gy * tx
-        # 3. tilt error: axis n = a_w x up = (-a_wz, 0, a_wx), angle phi between a_w and up;
-        #    a positive turn about a_w x up takes a_w towards up
-        nx, nz = -awz, awx
-        nn = math.sqrt(nx * nx + nz * nz)
-        phi = math.atan2(nn, awy)
-        # 4. correct by the fraction 1 - alpha: q = q((1 - alpha) phi, n) q_gyro
-        half = 0.5 * k * phi
-        cw = math.cos(half)
-        if nn > 0.0:
-            sn = math.sin(half) / nn
-            cx, cz = sn * nx, sn * nz
-        else:  # a_w exactly along +up (no error) or -up (any horizontal axis will do)
-            cx, cz = math.sin(half), 0.0
-        # product [cw, cx, 0, cz] [gw, gx, gy, gz]
-        w = cw * gw - cx * gx - cz * gz
-        x = cw * gx + cx * gw - cz * gy
-        y = cw * gy - cx * gz + cz * gx
-        z = cw * gz + cx * gy + cz * gw
-        inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        qw, qx, qy, qz = w * inv, x * inv, y * inv, z * inv
-        out[n, 0], out[n, 1], out[n, 2], out[n, 3] = qw, qx, qy, qz
+        q = qmul(q, gyro_step(row3(gyro, n), dt[n]))
+        # 2. the accelerometer in the world frame: a_w = q_gyro a q_gyro*
+        a_world = qrot(q, row3(accel, n), 1.0)
+        # 3-4. turn the fraction 1 - alpha of the way from a_w to up: q = q_c q_gyro
+        c, _ = tilt_correction(a_world, 1.0 - alpha)
+        q = normalize4(qmul(c, q))
+        put4(out, n, q)
 
 
 @kernel
@@ -292,118 +247,54 @@ def _robust_kernel(gyro, accel, dt, q0, qi0, params, out, bias_out):  # pragma: 
     """The robust filter: see :func:`robust_complementary_filter` for the design."""
     tau_acc, tau_motion, tau_bias = params[0], params[1], params[2]
     rest_gyro, rest_acc, rest_time, tau_rest = params[3], params[4], params[5], params[6]
-    bx, by, bz = params[7], params[8], params[9]
+    bias = (params[7], params[8], params[9])
     # q = q_e q_i: q_i body -> "inertial" (bias-corrected gyro only, never corrected),
     # q_e inertial -> world (tilt corrections only)
-    iw, ix, iy, iz = qi0[0], qi0[1], qi0[2], qi0[3]
-    ew, ex, ey, ez = q0[0], q0[1], q0[2], q0[3]
-    # low-passed specific force in the inertial frame (starts at the first sample)
-    lx, ly, lz = accel[0, 0], accel[0, 1], accel[0, 2]
-    mx, my, mz = lx, ly, lz
+    qi = (qi0[0], qi0[1], qi0[2], qi0[3])
+    qe = (q0[0], q0[1], q0[2], q0[3])
+    # low-passed specific force in the inertial frame, two stages (start: first sample)
+    low = mid = row3(accel, 0)
     # rest detector: low-passed raw gyro and accel, and how long both have been steady
-    rgx, rgy, rgz = gyro[0, 0], gyro[0, 1], gyro[0, 2]
-    rax, ray, raz = accel[0, 0], accel[0, 1], accel[0, 2]
+    rest_g, rest_a = row3(gyro, 0), row3(accel, 0)
     steady = 0.0
     for n in range(gyro.shape[0]):
         h = dt[n]
-        wx, wy, wz = gyro[n, 0], gyro[n, 1], gyro[n, 2]
-        ax, ay, az = accel[n, 0], accel[n, 1], accel[n, 2]
+        w, a = row3(gyro, n), row3(accel, n)
         # --- rest detection and gyro bias -------------------------------------------
         kr = 1.0 - math.exp(-h / tau_rest)
-        rgx += kr * (wx - rgx)
-        rgy += kr * (wy - rgy)
-        rgz += kr * (wz - rgz)
-        rax += kr * (ax - rax)
-        ray += kr * (ay - ray)
-        raz += kr * (az - raz)
-        dgx, dgy, dgz = wx - rgx, wy - rgy, wz - rgz
-        dax, day, daz = ax - rax, ay - ray, az - raz
-        quiet = (dgx * dgx + dgy * dgy + dgz * dgz < rest_gyro * rest_gyro
-                 and dax * dax + day * day + daz * daz < rest_acc * rest_acc
-                 and rgx * rgx + rgy * rgy + rgz * rgz < 4.0 * rest_gyro * rest_gyro)
+        rest_g, rest_a = low_pass(rest_g, w, kr), low_pass(rest_a, a, kr)
+        dg = (w[0] - rest_g[0], w[1] - rest_g[1], w[2] - rest_g[2])
+        da = (a[0] - rest_a[0], a[1] - rest_a[1], a[2] - rest_a[2])
+        quiet = (dg[0] * dg[0] + dg[1] * dg[1] + dg[2] * dg[2] < rest_gyro * rest_gyro
+                 and da[0] * da[0] + da[1] * da[1] + da[2] * da[2] < rest_acc * rest_acc
+                 and rest_g[0] * rest_g[0] + rest_g[1] * rest_g[1] + rest_g[2] * rest_g[2]
+                 < 4.0 * rest_gyro * rest_gyro)
         steady = steady + h if quiet else 0.0
         if steady >= rest_time:
             # at rest the true rate is zero: what the gyro reads is its bias
-            kb = 1.0 - math.exp(-h / tau_bias)
-            bx += kb * (rgx - bx)
-            by += kb * (rgy - by)
-            bz += kb * (rgz - bz)
-        wx, wy, wz = wx - bx, wy - by, wz - bz
+            bias = low_pass(bias, rest_g, 1.0 - math.exp(-h / tau_bias))
         # --- gyro step on q_i ---------------------------------------------------------
-        wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-        c = math.cos(0.5 * wn * h)
-        s = math.sin(0.5 * wn * h) / wn if wn > 1e-12 else 0.5 * h
-        dw, dx, dy, dz = c, s * wx, s * wy, s * wz
-        w = iw * dw - ix * dx - iy * dy - iz * dz
-        x = iw * dx + ix * dw + iy * dz - iz * dy
-        y = iw * dy - ix * dz + iy * dw + iz * dx
-        z = iw * dz + ix * dy - iy * dx + iz * dw
-        inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        iw, ix, iy, iz = w * inv, x * inv, y * inv, z * inv
+        w = (w[0] - bias[0], w[1] - bias[1], w[2] - bias[2])
+        qi = normalize4(qmul(qi, gyro_step(w, h)))
         # --- accelerometer in the inertial frame, averaged ------------------------------
-        tx = 2.0 * (iy * az - iz * ay)
-        ty = 2.0 * (iz * ax - ix * az)
-        tz = 2.0 * (ix * ay - iy * ax)
-        aix = ax + iw * tx + iy * tz - iz * ty
-        aiy = ay + iw * ty + iz * tx - ix * tz
-        aiz = az + iw * tz + ix * ty - iy * tx
-        ka = 1.0 - math.exp(-2.0 * h / tau_acc)  # each stage: tau_acc / 2
-        # two first-order stages in a row: linear acceleration at frequency f is damped
-        # like 1 / (2 pi f tau)^2 instead of 1 / (2 pi f tau)
-        mx += ka * (aix - mx)
-        my += ka * (aiy - my)
-        mz += ka * (aiz - mz)
-        lx += ka * (mx - lx)
-        ly += ka * (my - ly)
-        lz += ka * (mz - lz)
-        # --- tilt correction of q_e: turn the low-passed force onto world up -----------
-        tx = 2.0 * (ey * lz - ez * ly)
-        ty = 2.0 * (ez * lx - ex * lz)
-        tz = 2.0 * (ex * ly - ey * lx)
-        lwx = lx + ew * tx + ey * tz - ez * ty
-        lwy = ly + ew * ty + ez * tx - ex * tz
-        lwz = lz + ew * tz + ex * ty - ey * tx
-        nx, nz = -lwz, lwx
-        nn = math.sqrt(nx * nx + nz * nz)
-        phi = math.atan2(nn, lwy)
-        cw = math.cos(0.5 * phi)
-        if nn > 0.0:
-            sn = math.sin(0.5 * phi) / nn
-            cx, cz = sn * nx, sn * nz
-        else:
-            cx, cz = math.sin(0.5 * phi), 0.0
-        w = cw * ew - cx * ex - cz * ez
-        x = cw * ex + cx * ew - cz * ey
-        y = cw * ey - cx * ez + cz * ex
-        z = cw * ez + cx * ey + cz * ew
-        inv = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
-        ew, ex, ey, ez = w * inv, x * inv, y * inv, z * inv
+        # two first-order stages of tau_acc / 2 in a row: linear acceleration at
+        # frequency f is damped like 1 / (2 pi f tau)^2 instead of 1 / (2 pi f tau)
+        ka = 1.0 - math.exp(-2.0 * h / tau_acc)
+        mid = low_pass(mid, qrot(qi, a, 1.0), ka)
+        low = low_pass(low, mid, ka)
+        # --- tilt correction of q_e: turn the low-passed force onto world up, in full ---
+        c, err = tilt_correction(qrot(qe, low, 1.0), 1.0)
+        qe = normalize4(qmul(c, qe))
         # --- bias in motion: a steady correction means q_i drifts, i.e. a bias is left.
-        # The correction's rotation vector phi n / |n| (world) in body coordinates,
-        # q* v q with q = q_e q_i, fed back slowly (an integral term, as in Mahony's filter)
-        if tau_motion < 1e300 and nn > 0.0:
-            qw_ = ew * iw - ex * ix - ey * iy - ez * iz
-            qx_ = ew * ix + ex * iw + ey * iz - ez * iy
-            qy_ = ew * iy - ex * iz + ey * iw + ez * ix
-            qz_ = ew * iz + ex * iy - ey * ix + ez * iw
-            vx, vy, vz = phi * nx / nn, 0.0, phi * nz / nn
-            # rotate by q*: u = -(x, y, z)
-            ux, uy, uz = -qx_, -qy_, -qz_
-            tx = 2.0 * (uy * vz - uz * vy)
-            ty = 2.0 * (uz * vx - ux * vz)
-            tz = 2.0 * (ux * vy - uy * vx)
-            vbx = vx + qw_ * tx + uy * tz - uz * ty
-            vby = vy + qw_ * ty + uz * tx - ux * tz
-            vbz = vz + qw_ * tz + ux * ty - uy * tx
-            bx -= vbx / tau_motion
-            by -= vby / tau_motion
-            bz -= vbz / tau_motion
+        # The correction's rotation vector (world) in body coordinates, q* v q with
+        # q = q_e q_i, fed back slowly (an integral term, as in Mahony's filter)
+        if tau_motion < 1e300:
+            e = qrot(conj(qmul(qe, qi)), err, 1.0)
+            bias = (bias[0] - e[0] / tau_motion, bias[1] - e[1] / tau_motion,
+                    bias[2] - e[2] / tau_motion)
         # --- output q = q_e q_i ---------------------------------------------------------
-        out[n, 0] = ew * iw - ex * ix - ey * iy - ez * iz
-        out[n, 1] = ew * ix + ex * iw + ey * iz - ez * iy
-        out[n, 2] = ew * iy - ex * iz + ey * iw + ez * ix
-        out[n, 3] = ew * iz + ex * iy - ey * ix + ez * iw
-        bias_out[n, 0], bias_out[n, 1], bias_out[n, 2] = bx, by, bz
+        put4(out, n, qmul(qe, qi))
+        put3(bias_out, n, bias)
 
 
 # --------------------------------------------------------------------------------------

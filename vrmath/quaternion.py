@@ -52,21 +52,25 @@ FloatArray = NDArray[np.float64]
 ZERO_ANGLE_AXIS = np.array([1.0, 0.0, 0.0])
 
 
-def _raise_status(status: int, arrays: list[np.ndarray], names: list[str]) -> None:
-    """Turn a kernel's return code into a ValueError that names the culprit."""
+def _raise_status(status: int, arrays: list[np.ndarray], names: list[str],
+                  units: tuple[int, ...] = ()) -> None:
+    """Turn a kernel's status (:mod:`vrmath._kernels` codes) into a ValueError naming the
+    culprit: the plain checks of :mod:`vrmath._validate` say which entry is wrong.
+
+    ``units`` are the positions in ``arrays`` that must hold unit quaternions.  Only a
+    failed call pays for these checks; a good one has been checked by its kernel.
+    """
     if status == K.OK:
         return
     first_nonfinite(arrays, names)
-    if status == K.NOT_UNIT_A:
-        check_unit(arrays[0], names[0])
-    if status == K.NOT_UNIT_B:
-        check_unit(arrays[1], names[1])
-    if status == K.ANTIPODAL:
+    for u in units:
+        check_unit(arrays[u], names[u])
+    if status & K.ANTIPODAL:
         raise ValueError(
             f"{names[0]} and {names[1]} are antipodal (q1 = -q0): with shortest=False the "
             "long way from q to -q is a full turn about an undefined axis"
         )
-    raise ValueError(f"the result is not finite for {', '.join(names)}")  # pragma: no cover
+    raise ValueError(f"the result is not finite for {', '.join(names)}")
 
 
 def _quat(x: ArrayLike, name: str, *, unit: bool = False) -> FloatArray:
@@ -414,7 +418,7 @@ def quat_rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
     va = as_float_array(v, "v", last=3)
     lead, (qr, vr) = broadcast_leading([qa, va], ["q", "v"], [1, 1])
     out = np.empty_like(vr)
-    _raise_status(K.rotate(qr, vr, out), [qa, va], ["q", "v"])
+    _raise_status(K.rotate(qr, vr, out), [qa, va], ["q", "v"], units=(0,))
     return out.reshape(lead + (3,))
 
 
@@ -440,7 +444,7 @@ def quat_to_matrix(q: ArrayLike) -> FloatArray:
     qa = _quat(q, "q")
     qr = np.ascontiguousarray(qa.reshape(-1, 4))
     out = np.empty((qr.shape[0], 3, 3))
-    _raise_status(K.to_matrix(qr, out), [qa], ["q"])
+    _raise_status(K.to_matrix(qr, out), [qa], ["q"], units=(0,))
     return out.reshape(qa.shape[:-1] + (3, 3))
 
 
@@ -540,7 +544,8 @@ def slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike, *, shortest: bool = True) 
     """
     lead, (a, b, tt), orig = _interp_args(q0, q1, t)
     out = np.empty_like(a)
-    _raise_status(K.slerp(a, b, tt, bool(shortest), out), orig, ["q0", "q1", "t"])
+    _raise_status(K.slerp(a, b, tt, bool(shortest), out), orig, ["q0", "q1", "t"],
+                  units=(0, 1))
     return out.reshape(lead + (4,))
 
 
