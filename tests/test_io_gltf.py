@@ -1,94 +1,33 @@
 """glTF skinning and morphing against VTK's own glTF code, at several animation times.
 
 Two VTK oracles, both evaluating the file themselves (node hierarchy, animation sampling,
-skins, inverse bind matrices, morph weights):
+skins, inverse bind matrices, morph weights; see ``gltf_files.py``):
 
 * ``vtkGLTFReader`` with ``ApplyDeformationsToGeometry`` deforms the vertices on the CPU:
   its output positions are compared with ``GltfScene.pose_mesh`` directly.
-* ``vtkGLTFImporter`` (the scene importer) does the deformation in its vertex shader.
-  ``UpdateAtTimeValue(t)`` applies the animations, rebuilds the global transforms and
-  sets, on each actor, the user matrix (the mesh node's world matrix), the uniform
-  ``jointMatrices`` (inverse(mesh node world) x joint world x inverse bind matrix, for each
-  joint) and the uniform ``morphWeights``; the polydata keeps the bind-pose points and the
-  ``JOINTS_0``/``WEIGHTS_0``/``targetN_position`` arrays as VTK decoded them.  The test
-  applies the shader's formula ``M (sum_k w_k J[j_k]) (p + sum_m a_m d_m)`` to those.
+* ``vtkGLTFImporter`` (the scene importer) does the deformation in its vertex shader; the
+  test applies the shader's formula to the uniforms and arrays VTK sets up.
 
-VTK evaluates in float32 (its slerp too), so positions agree to about 1e-5 of the model
-size; the tolerance is ``TOL = 2e-4`` times the model's extent.
+They run on the five shared Khronos samples and on files derived from them here
+(CUBICSPLINE and STEP sampling, sparse accessors, quantized attributes, node weights,
+weights that sum to 1 only within float rounding), wherever VTK reads the feature.  VTK
+evaluates in float32 (its slerp too), so positions agree to about 1e-6 of the model size;
+the tolerance is ``TOL = 2e-4`` times the model's extent.
 """
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
+from gltf_files import (Derived, VtkImporter, glb_bytes, quantized_morph_cube, split_glb,
+                        vtk_reader_positions, with_interpolation, with_scaled_weights,
+                        with_sparse_positions)
 
-os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkOSOpenGLRenderWindow")
-
-import vtk  # noqa: E402  (a dependency through pyvista)
-from vtk.util.numpy_support import vtk_to_numpy  # noqa: E402
-
-from vrmath.io import read_gltf  # noqa: E402
+from vrmath.io import read_gltf
 
 TOL = 2e-4
-FILES = ["SimpleSkin.gltf", "RiggedSimple.gltf", "SimpleMorph.gltf"]
+SAMPLES = ["SimpleSkin.gltf", "RiggedSimple.gltf", "SimpleMorph.gltf", "CesiumMan.glb",
+           "AnimatedMorphCube.gltf"]
 TIMES = [0.0, 0.3, 0.77, 1.0, 1.9, 3.3, 10.0]   # inside, on keys, and past the end
-
-
-def reader_positions(path, t):
-    r = vtk.vtkGLTFReader()
-    r.SetFileName(str(path))
-    r.SetApplyDeformationsToGeometry(True)
-    r.UpdateInformation()
-    for a in range(r.GetNumberOfAnimations()):
-        r.EnableAnimation(a)
-    r.UpdateTimeStep(t)
-    it = r.GetOutput().NewIterator()
-    it.InitTraversal()
-    out = []
-    while not it.IsDoneWithTraversal():
-        out.append(vtk_to_numpy(it.GetCurrentDataObject().GetPoints().GetData()).astype(float))
-        it.GoToNextItem()
-    return out
-
-
-class ImporterOracle:
-    def __init__(self, path):
-        self.imp = vtk.vtkGLTFImporter()
-        self.imp.SetFileName(str(path))
-        self.ren = vtk.vtkRenderer()
-        self.win = vtk.vtkRenderWindow()
-        self.win.SetOffScreenRendering(1)
-        self.win.AddRenderer(self.ren)
-        self.imp.SetRenderWindow(self.win)
-        self.imp.Update()
-        for a in range(self.imp.GetNumberOfAnimations()):
-            self.imp.EnableAnimation(a)
-        self.actor = self.ren.GetActors().GetLastActor()
-
-    def positions(self, t):
-        self.imp.UpdateAtTimeValue(t)
-        pd = self.actor.GetMapper().GetInput()
-        arr = lambda n: vtk_to_numpy(pd.GetPointData().GetArray(n)).astype(float)  # noqa: E731
-        p = vtk_to_numpy(pd.GetPoints().GetData()).astype(float)
-        u = self.actor.GetShaderProperty().GetVertexCustomUniforms()
-        names = [u.GetNthUniformName(i) for i in range(u.GetNumberOfUniforms())]
-        if "morphWeights" in names:
-            mw = []
-            u.GetUniform1fv("morphWeights", mw)
-            for m, a in enumerate(mw):
-                p = p + a * arr(f"target{m}_position")
-        if "jointMatrices" in names:
-            flat = []
-            u.GetUniformMatrix4x4v("jointMatrices", flat)
-            J = np.asarray(flat).reshape(-1, 4, 4).transpose(0, 2, 1)  # stored column-major
-            j = arr("JOINTS_0").astype(int)
-            w = arr("WEIGHTS_0")
-            S = np.einsum("vk,vkij->vij", w, J[j])
-            p = np.einsum("vij,vj->vi", S, np.c_[p, np.ones(len(p))])[:, :3]
-        m = self.actor.GetUserMatrix()
-        M = np.array([[m.GetElement(i, k) for k in range(4)] for i in range(4)])
-        return p @ M[:3, :3].T + M[:3, 3]
 
 
 @pytest.fixture(scope="module")
@@ -96,34 +35,98 @@ def gltf_dir(shared_data):
     return shared_data / "gltf"
 
 
-@pytest.mark.parametrize("name", FILES)
-def test_pose_matches_vtk_reader_and_importer(gltf_dir, name):
-    path = gltf_dir / name
+def assert_matches_vtk(path, importer: bool = True, times=TIMES, min_motion=0.05):
+    """``pose_mesh`` of the first mesh node equals both VTK evaluators at ``times``; the
+    mesh really moves (by ``min_motion`` of its size) so that the check means something.
+    Returns the largest deviation from VTK, as a fraction of the model's size."""
     scene = read_gltf(path)
     node = scene.mesh_nodes()[0]
-    importer = ImporterOracle(path)
-    extent = np.ptp(scene.meshes[scene.nodes[node].mesh].primitives[0].positions, axis=0).max()
-    moved = 0.0
     rest = scene.pose_mesh(node, 0.0)
-    for t in TIMES:
+    extent = np.ptp(rest, axis=0).max()
+    oracle = VtkImporter(path) if importer else None
+    moved = worst = 0.0
+    for t in times:
         ours = scene.pose_mesh(node, t)
-        (by_reader,) = reader_positions(path, t)
-        by_importer = importer.positions(t)
-        np.testing.assert_allclose(ours, by_reader, atol=TOL * extent, err_msg=f"{name} t={t}")
-        np.testing.assert_allclose(ours, by_importer, atol=TOL * extent, err_msg=f"{name} t={t}")
+        (by_reader,) = vtk_reader_positions(path, t)
+        np.testing.assert_allclose(ours, by_reader, atol=TOL * extent, err_msg=f"{path.name} t={t}")
+        worst = max(worst, np.abs(ours - by_reader).max() / extent)
+        if oracle is not None:
+            by_importer = oracle.positions(t)
+            np.testing.assert_allclose(ours, by_importer, atol=TOL * extent,
+                                       err_msg=f"{path.name} t={t} (importer)")
+            worst = max(worst, np.abs(ours - by_importer).max() / extent)
         moved = max(moved, np.abs(ours - rest).max())
-    assert moved > 0.05 * extent   # the animation really deforms the mesh at these times
+    assert moved > min_motion * extent   # the animation really deforms the mesh
+    return worst
 
 
-def test_dqs_on_rigged_simple_stays_close_to_lbs(gltf_dir):
-    """RiggedSimple's bones turn about one axis by small angles: DQS and LBS nearly agree,
-    and the rigid-bone check accepts the file's float32 matrices (scale 0.9999999)."""
-    scene = read_gltf(gltf_dir / "RiggedSimple.gltf")
-    node = scene.mesh_nodes()[0]
-    for t in (0.5, 1.2):
-        lbs = scene.pose_mesh(node, t)
-        dqs = scene.pose_mesh(node, t, method="dqs")
-        assert np.abs(dqs - lbs).max() < 0.05 * np.ptp(lbs, axis=0).max()
+@pytest.mark.parametrize("name", SAMPLES)
+def test_samples_match_vtk_reader_and_importer(gltf_dir, name):
+    assert_matches_vtk(gltf_dir / name)
+
+
+@pytest.mark.parametrize("name", ["SimpleSkin.gltf", "RiggedSimple.gltf", "SimpleMorph.gltf",
+                                  "CesiumMan.glb"])
+@pytest.mark.parametrize("interpolation", ["CUBICSPLINE", "STEP"])
+def test_cubicspline_and_step_match_vtk(gltf_dir, tmp_path, name, interpolation):
+    """Every sampler switched to CUBICSPLINE (random tangents) or STEP."""
+    f = with_interpolation(gltf_dir / name, interpolation).write(
+        tmp_path / f"{interpolation}_{name.split('.')[0]}.gltf")
+    assert read_gltf(f).animations[0].channels[0].interpolation == interpolation
+    assert_matches_vtk(f)
+
+
+@pytest.mark.parametrize("name", ["RiggedSimple.gltf", "SimpleMorph.gltf",
+                                  "AnimatedMorphCube.gltf"])
+def test_sparse_accessors_over_a_buffer_view_match_vtk(gltf_dir, tmp_path, name):
+    """Positions and morph targets as sparse accessors whose base is a buffer view with
+    every third row wrong; the substitutions repair it.  (VTK 9.7 decodes sparse
+    accessors without a buffer view to uninitialised memory, so those are checked
+    against the dense arrays in test_gltf_derived.py instead.)"""
+    f = with_sparse_positions(gltf_dir / name, zero_base=False).write(tmp_path / f"sparse_{name}")
+    assert read_gltf(f).meshes[0].primitives[0].positions.shape[0] > 0
+    assert_matches_vtk(f)
+
+
+def test_quantized_morph_cube_matches_vtk(gltf_dir, tmp_path):
+    """KHR_mesh_quantization (normalized int16 positions and deltas, int8 normals).  VTK
+    9.7 refuses the extension when it is required but decodes the same accessors when it
+    is only used, so VTK reads that copy; vrmath reads the required one identically."""
+    used, _ = quantized_morph_cube(gltf_dir / "AnimatedMorphCube.gltf", required=False)
+    required, _ = quantized_morph_cube(gltf_dir / "AnimatedMorphCube.gltf", required=True)
+    f = used.write(tmp_path / "quantized_used.gltf")
+    assert_matches_vtk(f)
+    a, b = read_gltf(f), read_gltf(required.write(tmp_path / "quantized_required.gltf"))
+    for t in (0.0, 0.6, 1.4):
+        np.testing.assert_array_equal(a.pose_mesh(1, t), b.pose_mesh(1, t))
+
+
+@pytest.mark.parametrize("name", ["SimpleMorph.gltf", "AnimatedMorphCube.gltf"])
+def test_node_weights_match_vtk_reader(gltf_dir, tmp_path, name):
+    """``node.weights`` override the mesh's default weights.  The importer ignores them
+    (it shades with the mesh's), so the reader is the oracle; the pose must also differ
+    from the one with the mesh's weights, or the test would prove nothing."""
+    d = Derived(gltf_dir / name)
+    del d.doc["animations"]
+    mesh_node = next(i for i, n in enumerate(d.doc["nodes"]) if "mesh" in n)
+    d.doc["nodes"][mesh_node]["weights"] = [0.25, 0.9]
+    f = d.write(tmp_path / f"node_weights_{name}")
+    scene = read_gltf(f)
+    ours = scene.pose_mesh(mesh_node)
+    (by_reader,) = vtk_reader_positions(f, 0.0)
+    extent = np.ptp(ours, axis=0).max()
+    np.testing.assert_allclose(ours, by_reader, atol=TOL * extent)
+    del d.doc["nodes"][mesh_node]["weights"]
+    without = read_gltf(d.write(tmp_path / "mesh_weights.gltf")).pose_mesh(mesh_node)
+    assert np.abs(without - ours).max() > 0.05 * extent
+
+
+def test_weights_summing_to_one_within_rounding_match_vtk(gltf_dir, tmp_path):
+    """Weights summing to 1.0008: the specification's skin matrix of the stored weights,
+    applied to (p, 1), gives the point of the renormalised blend, and so does VTK."""
+    f = with_scaled_weights(gltf_dir / "RiggedSimple.gltf", 1.0008).write(tmp_path / "w.gltf")
+    worst = assert_matches_vtk(f, times=[0.5, 1.2, 2.0])
+    assert worst < 1e-6     # dropping the homogeneous w instead would be off by 4e-4
 
 
 def test_scene_structure(gltf_dir):
@@ -142,87 +145,36 @@ def test_scene_structure(gltf_dir):
     rigged = read_gltf(gltf_dir / "RiggedSimple.gltf")
     assert rigged.nodes[0].matrix is not None and rigged.nodes[2].parent == 4
     assert rigged.meshes[0].primitives[0].normals.shape == (96, 3)
-
-
-def test_step_interpolation_and_clamping(gltf_dir, tmp_path):
-    """STEP holds the previous key; before the first and after the last key the end values
-    hold.  Checked on a copy of SimpleMorph with STEP sampling, against its keys."""
-    import json
-    src = json.loads((gltf_dir / "SimpleMorph.gltf").read_text())
-    src["animations"][0]["samplers"][0]["interpolation"] = "STEP"
-    f = tmp_path / "step.gltf"
-    f.write_text(json.dumps(src))
-    scene = read_gltf(f)
-    ch = scene.animations[0].channels[0]
-    for t in (-1.0, 0.0, 0.4, 1.0, 1.99, 2.5, 100.0):
-        k = max(0, int(np.searchsorted(ch.times, t, side="right")) - 1)
-        np.testing.assert_array_equal(scene.morph_weights(0, t), ch.values[k])
-    lin = read_gltf(gltf_dir / "SimpleMorph.gltf")
-    c = lin.animations[0].channels[0]
-    mid = 0.5 * (c.times[1] + c.times[2])
-    np.testing.assert_allclose(lin.morph_weights(0, mid), 0.5 * (c.values[1] + c.values[2]))
-
-
-def test_gltf_errors(gltf_dir, tmp_path):
-    import json
-    with pytest.raises(FileNotFoundError, match="glTF file not found"):
-        read_gltf(tmp_path / "nope.gltf")
-    base = json.loads((gltf_dir / "SimpleSkin.gltf").read_text())
-
-    def write(doc, name):
-        f = tmp_path / name
-        f.write_text(json.dumps(doc))
-        return f
-
-    d = json.loads(json.dumps(base)); del d["skins"]; del d["nodes"][0]["skin"]
-    with pytest.raises(ValueError, match="JOINTS_0/WEIGHTS_0 but no skin"):
-        read_gltf(write(d, "noskin.gltf"))
-    d = json.loads(json.dumps(base)); d["nodes"][0]["skin"] = 3
-    with pytest.raises(ValueError, match="refers to skin 3"):
-        read_gltf(write(d, "badskin.gltf"))
-    d = json.loads(json.dumps(base)); d["animations"][0]["samplers"][0]["interpolation"] = "CUBICSPLINE"
-    with pytest.raises(ValueError, match="CUBICSPLINE interpolation; vrmath supports LINEAR and STEP"):
-        read_gltf(write(d, "cubic.gltf"))
-    d = json.loads(json.dumps(base)); d["extensionsRequired"] = ["KHR_draco_mesh_compression"]
-    d["extensionsUsed"] = ["KHR_draco_mesh_compression"]
-    with pytest.raises(ValueError, match="requires the extensions.*draco"):
-        read_gltf(write(d, "draco.gltf"))
-    d = json.loads(json.dumps(base)); d["meshes"][0]["primitives"][0]["mode"] = 1
-    with pytest.raises(ValueError, match="mode 1 \\(LINES\\)"):
-        read_gltf(write(d, "lines.gltf"))
-    d = json.loads(json.dumps(base))
-    d["accessors"][1]["sparse"] = {"count": 1, "indices": {"bufferView": 0, "componentType": 5123},
-                                   "values": {"bufferView": 1}}
-    with pytest.raises(ValueError, match="sparse accessor"):
-        read_gltf(write(d, "sparse.gltf"))
-    d = json.loads(json.dumps(base)); d["accessors"][4]["count"] = 1
-    with pytest.raises(ValueError, match="2 joints but 1 inverse bind matrices"):
-        read_gltf(write(d, "ibm.gltf"))
-    skin = read_gltf(gltf_dir / "SimpleSkin.gltf")
-    skin.meshes[0].primitives[0].weights[3] *= 0.5
-    with pytest.raises(ValueError, match="SimpleSkin.gltf: JOINTS_0/WEIGHTS_0 of mesh 0: .*vertex 3 sums to 0.5"):
-        skin.pose_mesh(0, 1.0)
-    morph = read_gltf(gltf_dir / "SimpleMorph.gltf")
-    with pytest.raises(ValueError, match="has no skin"):
-        morph.joint_matrices(0, 0.0)
-    with pytest.raises(ValueError, match="method must be 'lbs' or 'dqs'"):
-        morph.pose_mesh(0, 0.0, method="cubic")
-    with pytest.raises(ValueError, match="animation must be in 0..0"):
-        morph.pose_mesh(0, 1.0, animation=2)
-    with pytest.raises(ValueError, match="time must be finite"):
-        morph.pose_mesh(0, float("nan"))
+    man = read_gltf(gltf_dir / "CesiumMan.glb")
+    assert len(man.skins[0].joints) == 19 and man.roots == [0]
 
 
 def test_glb_reads_like_gltf(gltf_dir, tmp_path):
-    """The same model as binary glTF (its one buffer as the GLB blob), written by pygltflib."""
-    import pygltflib
-    g = pygltflib.GLTF2().load(str(gltf_dir / "RiggedSimple.gltf"))
-    with pytest.warns(UserWarning, match="orphaned"):   # pygltflib notes the .bin is unused
-        g.convert_buffers(pygltflib.BufferFormat.BINARYBLOB)
+    """The same model as binary glTF (its one buffer as the GLB chunk), and CesiumMan.glb
+    back as .gltf with an embedded buffer: identical poses."""
+    d = Derived(gltf_dir / "RiggedSimple.gltf")
+    import base64
+    blob = base64.b64decode(d.doc["buffers"][0]["uri"].partition(",")[2])
+    del d.doc["buffers"][0]["uri"]
     out = tmp_path / "RiggedSimple.glb"
-    g.save_binary(str(out))
-    assert pygltflib.GLTF2().load(str(out)).buffers[0].uri is None     # really the blob
+    out.write_bytes(glb_bytes(d.doc, blob))
+    assert "uri" not in split_glb(out.read_bytes())[0]["buffers"][0]     # really the chunk
     a, b = read_gltf(gltf_dir / "RiggedSimple.gltf"), read_gltf(out)
     node = a.mesh_nodes()[0]
     for t in (0.0, 0.9, 1.7):
         np.testing.assert_array_equal(b.pose_mesh(node, t), a.pose_mesh(node, t))
+    man = Derived(gltf_dir / "CesiumMan.glb").write(tmp_path / "CesiumMan.gltf")
+    a, b = read_gltf(gltf_dir / "CesiumMan.glb"), read_gltf(man)
+    node = a.mesh_nodes()[0]
+    np.testing.assert_array_equal(a.pose_mesh(node, 1.1), b.pose_mesh(node, 1.1))
+
+
+def test_dqs_on_rigged_simple_stays_close_to_lbs(gltf_dir):
+    """RiggedSimple's bones turn about one axis by small angles: DQS and LBS nearly agree,
+    and the rigid-bone check accepts the file's float32 matrices (scale 0.9999999)."""
+    scene = read_gltf(gltf_dir / "RiggedSimple.gltf")
+    node = scene.mesh_nodes()[0]
+    for t in (0.5, 1.2):
+        lbs = scene.pose_mesh(node, t)
+        dqs = scene.pose_mesh(node, t, method="dqs")
+        assert np.abs(dqs - lbs).max() < 0.05 * np.ptp(lbs, axis=0).max()
