@@ -24,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from grading_cases import adversarial as adv  # noqa: E402
 from grading_cases.mutants import MUTANTS, PS1, PS2, PS3, PS4, PS5, PS6, USES  # noqa: E402
+from grading_cases.mutants_ps0 import PS0A, PS0B  # noqa: E402
 from grading_cases.pipeline import generate, grade, shared, submit  # noqa: E402
 from grading_cases.submissions import REPO, Case  # noqa: E402
 
@@ -116,7 +117,7 @@ def _build(assignment: str):
     return build
 
 
-ASSIGNMENTS = [PS1, PS2, PS3, PS4, PS5, PS6]
+ASSIGNMENTS = [PS0A, PS0B, PS1, PS2, PS3, PS4, PS5, PS6]
 
 
 def test_every_assignment_is_graded_here():

@@ -2,7 +2,8 @@
 
 Each mutant names the grade cell that tests the function it breaks; the pipeline test
 requires that this cell scores less than full marks (and the solution full marks).
-The mutants of ps4 and ps5 live in ``mutants_ps4.py`` and ``mutants_ps5.py``.
+The mutants of ps0a/ps0b, ps4 and ps5 live in ``mutants_ps0.py``, ``mutants_ps4.py`` and
+``mutants_ps5.py``.
 """
 from __future__ import annotations
 
@@ -139,8 +140,9 @@ USES: dict[str, set[str]] = {
     "test_target_support": {"blend_shape_deltas"},
 }
 
-from . import mutants_ps4, mutants_ps5  # noqa: E402  (they import _m and the names above)
+from . import mutants_ps0, mutants_ps4, mutants_ps5  # noqa: E402  (they import _m and the names above)
 
-MUTANTS += mutants_ps4.MUTANTS + mutants_ps5.MUTANTS
+MUTANTS += mutants_ps0.MUTANTS + mutants_ps4.MUTANTS + mutants_ps5.MUTANTS
+USES.update(mutants_ps0.USES)
 USES.update(mutants_ps4.USES)
 USES.update(mutants_ps5.USES)
