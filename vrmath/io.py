@@ -119,8 +119,13 @@ def read_obj(path: str | os.PathLike) -> ObjMesh:
         raise ValueError(f"{p}: no vertices ('v x y z' lines) found; is this an OBJ file?")
     # only x y z: some exporters append vertex colours or a w
     verts = np.array([s.split()[:3] for s in v_lines], dtype=float).reshape(-1, 3)
-    nv = len(verts)
     vn = np.array(" ".join(vn_lines).split(), dtype=float).reshape(-1, 3) if vn_lines else None
+    tris, cells, normals = _obj_faces(f_lines, len(verts), vn, p)
+    return ObjMesh(verts, tris, cells, normals)
+
+
+def _obj_faces(f_lines: list[list[str]], nv: int, vn: FloatArray | None, p: Path):
+    """Triangles (fans), VTK cells and averaged per-vertex normals of OBJ ``f`` records."""
     tris, cells = [], []
     normal_sum = np.zeros((nv, 3)) if vn is not None else None
     for toks in f_lines:
@@ -140,8 +145,7 @@ def read_obj(path: str | os.PathLike) -> ObjMesh:
     if normal_sum is not None:
         length = np.linalg.norm(normal_sum, axis=1, keepdims=True)
         normals = np.divide(normal_sum, length, out=np.zeros_like(normal_sum), where=length > 0)
-    return ObjMesh(verts, np.array(tris, dtype=np.int64).reshape(-1, 3),
-                   np.array(cells, dtype=np.int64), normals)
+    return np.array(tris, dtype=np.int64).reshape(-1, 3), np.array(cells, dtype=np.int64), normals
 
 
 #: The expression targets of the ICT FaceKit subset in ``../shared/data/face``.

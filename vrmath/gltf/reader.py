@@ -436,19 +436,8 @@ def _channel(doc: Document, a: dict, c: dict, where: str, nodes: list[GltfNode],
     if nodes[node].matrix is not None and path != "weights":
         doc.fail(f"{where} animates the {path} of node {node}, which has a matrix "
                  "(an animated node must use translation/rotation/scale)")
-    samplers = a.get("samplers", [])
-    si = c.get("sampler")
-    if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
-        doc.fail(f"{where} refers to sampler {si!r}, but the animation has {len(samplers)}")
-    smp = samplers[si]
-    interp = smp.get("interpolation", "LINEAR")
-    if interp not in _INTERPOLATIONS:
-        doc.fail(f"{where} uses interpolation {interp!r}; glTF defines {list(_INTERPOLATIONS)}")
-    times = _floats(doc, smp.get("input"), f"{where} sampler input", 1).ravel()
-    if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
-        doc.fail(f"{where} has key times that do not increase strictly")
+    interp, times, out = _sampler(doc, a, c.get("sampler"), where)
     width = _PATHS[path] or _n_targets(doc, nodes, meshes, node, where)
-    out = _floats(doc, smp.get("output"), f"{where} sampler output")
     per_key = 3 if interp == "CUBICSPLINE" else 1
     if out.size != len(times) * per_key * width:
         doc.fail(f"{where}: the sampler output holds {out.size} numbers, but {len(times)} key "
@@ -459,7 +448,23 @@ def _channel(doc: Document, a: dict, c: dict, where: str, nodes: list[GltfNode],
         vals = vals[..., [3, 0, 1, 2]]
     if interp != "CUBICSPLINE":
         return GltfChannel(node, path, interp, times, vals[:, 0])
+    # CUBICSPLINE keys are stored as (in-tangent, value, out-tangent)
     return GltfChannel(node, path, interp, times, vals[:, 1], vals[:, 0], vals[:, 2])
+
+
+def _sampler(doc: Document, a: dict, si: Any, where: str):
+    """Interpolation, key times ``(n,)`` and raw output of the channel's sampler."""
+    samplers = a.get("samplers", [])
+    if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
+        doc.fail(f"{where} refers to sampler {si!r}, but the animation has {len(samplers)}")
+    smp = samplers[si]
+    interp = smp.get("interpolation", "LINEAR")
+    if interp not in _INTERPOLATIONS:
+        doc.fail(f"{where} uses interpolation {interp!r}; glTF defines {list(_INTERPOLATIONS)}")
+    times = _floats(doc, smp.get("input"), f"{where} sampler input", 1).ravel()
+    if np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
+        doc.fail(f"{where} has key times that do not increase strictly")
+    return interp, times, _floats(doc, smp.get("output"), f"{where} sampler output")
 
 
 def _n_targets(doc: Document, nodes: list[GltfNode], meshes: list[GltfMesh], node: int,
