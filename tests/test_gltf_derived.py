@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 from gltf_files import (Derived, quantized_rig, with_interpolation, with_sparse_positions,
                         with_two_weight_sets)
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -125,8 +125,8 @@ def test_sparse_encoding_of_random_arrays_decodes_to_the_same_array(dense, over_
         rows = data.draw(st.lists(st.integers(0, len(dense) - 1), unique=True))
         base[rows] = -7.5
     d = Derived.empty()
-    if (dense != (0 if base is None else base)).any(axis=1).sum() == 0:
-        return          # nothing to substitute: a sparse accessor needs count >= 1
+    # a sparse accessor substitutes at least one element (sparse.count >= 1)
+    assume((dense != (0 if base is None else base)).any())
     i = d.sparse_accessor(dense, base)
     np.testing.assert_array_equal(decode(d, i), dense)
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import base64
 import json
+import struct
 
 import numpy as np
 import pytest
@@ -159,6 +160,10 @@ def test_glb_container_is_checked(gltf_dir, tmp_path):
         read_gltf(f)
     f.write_bytes(good)
     assert read_gltf(f).nodes == []          # the intact container reads
+    js = json.dumps(doc).encode() + b"\0" * 3      # zero padding, as some exporters write
+    js += b"\0" * (-len(js) % 4)
+    f.write_bytes(struct.pack("<4sIIII", b"glTF", 2, 20 + len(js), len(js), 0x4E4F534A) + js)
+    assert read_gltf(f).meshes == []
     d = Derived(gltf_dir / "SimpleSkin.gltf")
     del d.doc["buffers"][0]["uri"]           # buffer 0 of a .gltf must have a uri
     with pytest.raises(ValueError, match="buffer 0 has no uri"):

@@ -119,6 +119,7 @@ def load(path: Path) -> Document:
     blob = None
     if raw[:4] == _GLB_MAGIC:
         text, blob = _glb_chunks(raw, path.name)
+        text = text.rstrip(b"\0")   # the spec pads with spaces; some exporters use zeros
     else:
         text = raw
     try:
