@@ -197,3 +197,21 @@ def test_node_weights_closed_form(gltf_dir, tmp_path):
     # an animation of the weights overrides the node's weights (spec: animated value wins)
     keys = scene.animations[0].channels[0]
     np.testing.assert_allclose(scene.morph_weights(0, keys.times[1]), keys.values[1])
+
+
+def test_in_the_wild_variants_read(gltf_dir, tmp_path):
+    """Percent-encoded buffer URIs, required extensions that do not change geometry, and
+    channels without a node (extensions' targets) read and pose as the original."""
+    import json
+    import shutil
+    doc = json.loads((gltf_dir / "RiggedSimple.gltf").read_text())
+    shutil.copy(gltf_dir / doc["buffers"][0]["uri"], tmp_path / "Rigged Simple.bin")
+    doc["buffers"][0]["uri"] = "Rigged%20Simple.bin"
+    doc["extensionsUsed"] = doc["extensionsRequired"] = ["KHR_texture_transform",
+                                                         "KHR_materials_emissive_strength"]
+    doc["animations"][0]["channels"].append({"sampler": 0, "target": {"path": "pointer"}})
+    f = tmp_path / "wild.gltf"
+    f.write_text(json.dumps(doc))
+    a, b = read_gltf(gltf_dir / "RiggedSimple.gltf"), read_gltf(f)
+    assert len(b.animations[0].channels) == len(a.animations[0].channels)
+    np.testing.assert_array_equal(a.pose_mesh(1, 0.8), b.pose_mesh(1, 0.8))
