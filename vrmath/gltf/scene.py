@@ -19,7 +19,8 @@ import numpy as np
 from ..morphing import blend_shapes
 from ..quaternion import quat_normalize, quat_to_matrix, slerp
 from ..skinning import dual_quaternion_skinning, linear_blend_skinning, validate_weights
-from .reader import FloatArray, GltfAnimation, GltfChannel, GltfDocument, GltfSkin, read_document
+from .reader import (FloatArray, GltfAnimation, GltfChannel, GltfDocument, GltfPrimitive,
+                     GltfSkin, read_document)
 
 __all__ = ["GltfScene", "read_gltf", "sample", "hermite", "WEIGHT_SUM_TOL"]
 
@@ -189,6 +190,9 @@ class GltfScene(GltfDocument):
     def local_matrices(self, time: float | None = None, animation: int = 0) -> FloatArray:
         """Local matrices ``T R S`` (or the node's fixed matrix) of all nodes, ``(n, 4, 4)``."""
         t, r, s, _ = self.node_states(time, animation)
+        return self._local(t, r, s)
+
+    def _local(self, t: FloatArray, r: FloatArray, s: FloatArray) -> FloatArray:
         L = np.zeros((len(self.nodes), 4, 4))
         L[:, :3, :3] = quat_to_matrix(quat_normalize(r)) * s[:, None, :]
         L[:, :3, 3] = t
@@ -200,7 +204,10 @@ class GltfScene(GltfDocument):
 
     def global_matrices(self, time: float | None = None, animation: int = 0) -> FloatArray:
         """Node-to-world matrices of all nodes, ``(n, 4, 4)``, parents composed in."""
-        return _world_matrices(self.local_matrices(time, animation), [n.parent for n in self.nodes])
+        return self._world(self.local_matrices(time, animation))
+
+    def _world(self, local: FloatArray) -> FloatArray:
+        return _world_matrices(local, [n.parent for n in self.nodes])
 
     def skin_of(self, node: int) -> GltfSkin:
         """The skin of a mesh node; a clear error if it has none."""
@@ -219,8 +226,7 @@ class GltfScene(GltfDocument):
         skinned mesh node's own transform is not applied).
         """
         skin = self.skin_of(node)
-        G = self.global_matrices(time, animation)
-        return G[skin.joints] @ skin.inverse_bind_matrices
+        return self.global_matrices(time, animation)[skin.joints] @ skin.inverse_bind_matrices
 
     def morph_weights(self, node: int, time: float | None = None,
                       animation: int = 0) -> FloatArray | None:
@@ -228,9 +234,11 @@ class GltfScene(GltfDocument):
         ``weights``, else the mesh's; None if none of them is given (the specification
         then takes zeros)."""
         self._check_node(node)
-        _, _, _, w = self.node_states(time, animation)
-        if node in w:
-            return np.asarray(w[node], dtype=float)
+        return self._weights(node, self.node_states(time, animation)[3])
+
+    def _weights(self, node: int, states: dict) -> FloatArray | None:
+        if node in states:
+            return np.asarray(states[node], dtype=float)
         m = self.nodes[node].mesh
         return None if m is None else self.meshes[m].weights
 
@@ -281,32 +289,35 @@ class GltfScene(GltfDocument):
         prims = self.meshes[m].primitives
         if not isinstance(primitive, (int, np.integer)) or not 0 <= primitive < len(prims):
             raise ValueError(f"primitive must be in 0..{len(prims) - 1}, got {primitive!r}")
-        p = self._morphed(node, prims[primitive], time, animation)
+        prim = prims[primitive]
+        t, r, s, weights = self.node_states(time, animation)     # sampled once per pose
+        G = self._world(self._local(t, r, s))
+        p = _morphed(prim, self._weights(node, weights))
         if self.nodes[node].skin is None:
-            G = self.global_matrices(time, animation)[node]
-            return p @ G[:3, :3].T + G[:3, 3]
-        return self._skinned(node, prims[primitive], p, time, animation, method)
-
-    def _morphed(self, node: int, prim, time, animation) -> FloatArray:
-        if prim.target_positions is None:
-            return prim.positions
-        w = self.morph_weights(node, time, animation)
-        if w is None:
-            return prim.positions
-        return blend_shapes(prim.positions, prim.target_positions, w, deltas=True)
-
-    def _skinned(self, node: int, prim, p: FloatArray, time, animation, method) -> FloatArray:
-        m = self.nodes[node].mesh
+            return p @ G[node, :3, :3].T + G[node, :3, 3]
         if prim.joints is None:
             raise ValueError(f"{self.path.name}: node {node} has a skin but its mesh has no "
                              "JOINTS_0/WEIGHTS_0 attributes")
-        T = self.joint_matrices(node, time, animation)
-        validate_weights((prim.joints, prim.weights), len(T), tol=WEIGHT_SUM_TOL,
-                         name=f"{self.path.name}: JOINTS_n/WEIGHTS_n of mesh {m}")
-        # (S (p, 1)) / s with s = sum_k w_k: the stored weights' blend (see pose_mesh)
-        unit = (prim.joints, prim.weights / prim.weights.sum(axis=1, keepdims=True))
-        skin = dual_quaternion_skinning if method == "dqs" else linear_blend_skinning
-        return skin(p, unit, T)
+        skin = self.skins[self.nodes[node].skin]
+        return _skinned(prim, p, G[skin.joints] @ skin.inverse_bind_matrices, method,
+                        f"{self.path.name}: JOINTS_n/WEIGHTS_n of mesh {m}")
+
+
+def _morphed(prim: GltfPrimitive, weights: FloatArray | None) -> FloatArray:
+    """The primitive's positions with its morph targets blended in (none without weights)."""
+    if prim.target_positions is None or weights is None:
+        return prim.positions
+    return blend_shapes(prim.positions, prim.target_positions, weights, deltas=True)
+
+
+def _skinned(prim: GltfPrimitive, p: FloatArray, T: FloatArray, method: str,
+             name: str) -> FloatArray:
+    """``p`` skinned with the primitive's joints and weights by the joint matrices ``T``."""
+    validate_weights((prim.joints, prim.weights), len(T), tol=WEIGHT_SUM_TOL, name=name)
+    # (S (p, 1)) / s with s = sum_k w_k: the stored weights' blend (see pose_mesh)
+    unit = (prim.joints, prim.weights / prim.weights.sum(axis=1, keepdims=True))
+    skin = dual_quaternion_skinning if method == "dqs" else linear_blend_skinning
+    return skin(p, unit, T)
 
 
 def read_gltf(path: Any) -> GltfScene:
