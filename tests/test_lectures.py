@@ -129,7 +129,7 @@ def test_every_lecture_but_the_index_links_to_an_exercise():
     # the exercise is named in every lecture, and linked once it exists (the links are
     # checked to resolve above)
     for p in NOTEBOOKS[1:]:
-        names = set(re.findall(r"\bps\d_[a-z_]+[a-z]", p.read_text()))
+        names = set(re.findall(r"\bps\d[a-z]?_[a-z_]+[a-z]", p.read_text()))
         assert names, f"{p.name} names no exercise"
         for n in names:
             if (REPO / "exercises" / n).is_dir():
