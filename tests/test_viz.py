@@ -99,7 +99,7 @@ def test_match_reaches_the_euler_target_by_one_rotation(euler):
     axis, angle = euler.axis_angle()
     target = Rotation.from_euler("YXZ", angles_deg, degrees=True)   # scipy: upper = intrinsic
     reached = Rotation.from_rotvec(axis * angle)
-    # sliders move in 0.5 degree steps, so the match is within a degree, not exact
+    # the match sets the sliders to exact values (their 1 degree step is for the keys)
     assert np.degrees((target.inv() * reached).magnitude()) < 1.0
     assert "off the target" in euler.readouts["qinfo"]
 
@@ -753,5 +753,60 @@ def test_skinning_scene_draws_what_an_overridden_skin_returns():
         for m in s.METHODS:
             ref = viz.SkinningScene.skin(s, m)[0] + [0.0, 0.05, 0.0]
             np.testing.assert_allclose(np.asarray(s.meshes[m].points), ref, atol=1e-6)
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("make", [
+    lambda: EulerScene(window_size=(160, 80)),
+    lambda: viz.MVPScene(window_size=(160, 80)),
+    lambda: viz.SkinningScene(window_size=(160, 80), n_around=8, n_along=8),
+], ids=["euler", "mvp", "skinning"])
+def test_angle_sliders_step_one_degree_and_take_typed_values(make):
+    """Arrow keys move a slider by its step: 1 deg (0.5 deg took 140 presses from 20 to
+    90).  The readout beside the slider is editable, so a typed value is taken."""
+    s = make()
+    try:
+        angles = {k: w for k, w in s.widgets.items() if "(deg)" in getattr(w, "description", "")}
+        assert len(angles) >= 3
+        for k, w in angles.items():
+            assert w.step == 1.0, (k, w.step)
+            assert w.readout and w.continuous_update, k
+        k, w = next(iter(angles.items()))
+        w.value = 37.0                         # what the front end sends after typing 37
+        assert s.rendered_values[k] == 37.0
+    finally:
+        s.close()
+
+
+def test_skinning_scene_rigid_panel_and_stripes():
+    """The rigid panel is LBS with one-hot weights (the library's LBS as the oracle); the
+    stripes make a twist visible where the shape alone does not change."""
+    from vrmath import skinning
+
+    s = viz.SkinningScene(window_size=(600, 260), n_around=24, n_along=40)
+    try:
+        assert s.panels == ("lbs", "dqs", "rigid") and s.METHODS == ("lbs", "dqs")
+        s.set_values(bend=70.0, twist=40.0, lift=10.0)
+        onehot = np.eye(2)[np.argmax(s.arm.weights, axis=1)]
+        want = skinning.linear_blend_skinning(s.arm.vertices, onehot, s.transforms())
+        want = want[0] if isinstance(want, tuple) else want
+        np.testing.assert_allclose(np.asarray(s.meshes["rigid"].points), want, atol=1e-9)
+        assert "volume" in s.readouts["info_rigid"]
+        # STRIPES dark stripes: around one ring the colour turns dark or light 2 STRIPES times
+        ring = slice(10 * 24, 11 * 24)
+        grey = s.skin_rgb[ring].astype(int).sum(axis=1)
+        assert np.count_nonzero(np.diff(np.r_[grey, grey[:1]] < grey.max() * 0.8)) == 2 * s.STRIPES
+        # twisting the forearm by one stripe's width moves its stripes, not its outline
+        s.set_values(bend=0.0, twist=0.0, lift=0.0)
+        a = s.screenshot()
+        s.set_values(twist=360.0 / (2 * s.STRIPES))
+        b = s.screenshot()
+        w = a.shape[1] // 3
+        assert changed_fraction(a[:, w:2 * w], b[:, w:2 * w]) > 0.005
+        assert_good_frame(b, "striped arm")
+        s2 = viz.SkinningScene(window_size=(400, 200), n_around=16, n_along=20, rigid=False)
+        assert s2.panels == ("lbs", "dqs")
+        s2.close()
     finally:
         s.close()

@@ -55,13 +55,24 @@ def _triangles_polydata(pv: Any, points: NDArray[np.float64], faces: NDArray[np.
 
 
 class SkinningScene(Scene):
-    """The lecture's two-bone arm, linear blend skinning beside dual-quaternion skinning.
+    """The lecture's two-bone arm: linear blend skinning beside dual-quaternion skinning.
 
     The skin is coloured by the forearm's weight (blue: upper arm only, red: forearm
-    only, white: 50/50 at the elbow).  Sliders bend the elbow, twist the forearm about
-    its own axis and lift the shoulder.  At a twist of 180 degrees LBS collapses the
-    elbow to a "candy wrapper"; DQS keeps its radius.  Readouts: the elbow ring's radius
-    and the mesh volume (:func:`vrmath.meshes.mesh_volume`) as a share of the rest pose.
+    only, white: 50/50 at the elbow) and striped lengthwise (:attr:`STRIPES` darker
+    stripes around the arm), so that a twist shows as stripes turning.  Sliders bend the elbow, twist the
+    forearm about its own axis and lift the shoulder.  At a twist of 180 degrees LBS
+    collapses the elbow to a "candy wrapper"; DQS keeps its radius.  Beside them (with
+    ``rigid=True``) the skin without blending: each vertex follows its heaviest bone
+    alone, and the elbow tears and folds.  Readouts: the elbow ring's radius and the
+    mesh volume (:func:`vrmath.meshes.mesh_volume`) as shares of the rest pose.
+
+    Parameters
+    ----------
+    window_size : (int, int)
+    n_around, n_along : int
+        Resolution of the arm (:func:`vrmath.skinning.two_bone_arm`).
+    rigid : bool
+        Show the rigid (unblended) skin as a third panel.
 
     Examples
     --------
@@ -72,36 +83,64 @@ class SkinningScene(Scene):
     >>> s.close()
     """
 
+    #: The blended methods, each drawn through :meth:`skin` (an exercise overrides it).
     METHODS = ("lbs", "dqs")
+    #: Dark stripes along the arm (with as many light ones between), to make a twist visible.
+    STRIPES = 6
 
     def __init__(self, window_size: tuple[int, int] = (880, 400), n_around: int = 64,
-                 n_along: int = 160) -> None:
+                 n_along: int = 160, rigid: bool = True) -> None:
         from .. import meshes, skinning
 
-        super().__init__(shape=(1, 2), window_size=window_size)
+        self.panels = self.METHODS + (("rigid",) if rigid else ())
+        super().__init__(shape=(1, len(self.panels)), window_size=window_size)
         self._skinning, self._meshes = skinning, meshes
         self.arm = skinning.two_bone_arm(n_around=n_around, n_along=n_along)
         arm = self.arm
         # the rig is checked and laid out once; a frame only checks the two bone matrices
         self._skin = skinning.Skin(arm.vertices, arm.weights, normals=arm.normals)
+        self._bone = np.argmax(arm.weights, axis=1)
         self.rest_volume = float(meshes.mesh_volume(arm.vertices, arm.faces))
         self.add_control("bend", slider("elbow bend about Z (deg)", 60.0, -150, 150, 1))
         self.add_control("twist", slider("forearm twist about X (deg)", 0.0, -180, 180, 1))
         self.add_control("lift", slider("shoulder lift about Z (deg)", 0.0, -90, 90, 1))
         pv = self._pv
-        titles = {"lbs": "linear blend skinning (LBS)", "dqs": "dual-quaternion skinning (DQS)"}
-        for c, m in enumerate(self.METHODS):
+        import matplotlib
+
+        # weight colours, darkened on every other stripe around the arm's (x) axis
+        rgb = matplotlib.colormaps["coolwarm"](arm.weights[:, 1])[:, :3]
+        around = np.arctan2(arm.vertices[:, 2], arm.vertices[:, 1])
+        dark = (np.floor((around + np.pi) / (2 * np.pi) * 2 * self.STRIPES) % 2 == 1)
+        dark &= np.hypot(arm.vertices[:, 1], arm.vertices[:, 2]) > 0.5 * arm.radius
+        rgb[dark] *= 0.62
+        self.skin_rgb = np.round(255 * rgb).astype(np.uint8)
+        titles = {"lbs": "linear blend skinning (LBS)", "dqs": "dual-quaternion skinning (DQS)",
+                  "rigid": "rigid: each vertex on one bone"}
+        for c, m in enumerate(self.panels):
             self.subplot(0, c)
             mesh = _triangles_polydata(pv, arm.vertices, arm.faces)
             mesh.point_data["Normals"] = arm.normals.copy()
             mesh.point_data["forearm weight"] = arm.weights[:, 1].copy()
-            self.add_mesh(m, mesh, scalars="forearm weight", cmap="coolwarm", clim=(0, 1),
-                          show_scalar_bar=False, specular=0.3, closed=True)
+            mesh.point_data["skin rgb"] = self.skin_rgb
+            # (the rigid skin folds into itself at the elbow, where back faces can show)
+            self.add_mesh(m, mesh, scalars="skin rgb", rgb=True, specular=0.3,
+                          closed=m != "rigid")
             self.add_readout(f"title_{m}", titles[m], font_size=9)
             self.add_readout(f"info_{m}", "", position="lower_left", font_size=9)
             self.plotter.camera_position = [(0.30, 0.42, 1.05), (0.30, 0.08, 0.0), (0, 1, 0)]
+            # a narrower panel needs to see more: keep the arm's width in view
+            # (the view was made for panels of 440 x 400 px)
+            self.plotter.camera.zoom(min(1.0, 0.95 * (window_size[0] / len(self.panels))
+                                         / window_size[1] / 1.1))
         self.plotter.link_views()
         self.apply()
+
+    def rigid_skin(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Positions and normals with every vertex moved by its heaviest bone alone."""
+        T = self.transforms()[self._bone]                   # (n, 4, 4)
+        p = np.einsum("nij,nj->ni", T[:, :3, :3], self.arm.vertices) + T[:, :3, 3]
+        n = np.einsum("nij,nj->ni", T[:, :3, :3], self.arm.normals)
+        return p, n
 
     def transforms(self) -> NDArray[np.float64]:
         """Bone skinning matrices ``(2, 4, 4)`` of the current sliders."""
@@ -134,11 +173,11 @@ class SkinningScene(Scene):
         return float(self._meshes.mesh_volume(p, self.arm.faces)) / self.rest_volume
 
     def apply(self) -> None:
-        for m in self.METHODS:
-            p, n = self.skin(m)
+        for m in self.panels:
+            p, n = self.rigid_skin() if m == "rigid" else self.skin(m)
             self.update(m, p, n)
             self.set_readout(f"info_{m}", f"elbow radius {100 * self.elbow_radius(m) / self.arm.radius:.0f}%"
-                             f" of rest, volume {100 * self.volume_ratio(m):.1f}%")
+                             f" of rest\nvolume {100 * self.volume_ratio(m):.1f}% of rest")
 
 
 class BlendShapeScene(Scene):

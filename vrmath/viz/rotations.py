@@ -163,10 +163,10 @@ class EulerScene(_RigidScene):
             name = _NAMES[c] if len(set(low)) == 3 else f"{_ORD[k]} angle"
             labels.append(f"{name} about {c.upper()} (deg)")
         for k in range(3):
-            self.add_control(f"e{k}", slider(labels[k], float(np.degrees(a0[k])), -180, 180, 0.5))
-        self.add_control("az", slider("axis azimuth about Y (deg)", 0.0, -180, 180, 0.5))
-        self.add_control("el", slider("axis elevation (deg)", 90.0, -90, 90, 0.5))
-        self.add_control("angle", slider("turn about the axis (deg)", 0.0, 0, 180, 0.5))
+            self.add_control(f"e{k}", slider(labels[k], float(np.degrees(a0[k])), -180, 180, 1))
+        self.add_control("az", slider("axis azimuth about Y (deg)", 0.0, -180, 180, 1))
+        self.add_control("el", slider("axis elevation (deg)", 90.0, -90, 90, 1))
+        self.add_control("angle", slider("turn about the axis (deg)", 0.0, 0, 180, 1))
         import ipywidgets as w
 
         button = w.Button(description="one turn to the Euler target",
