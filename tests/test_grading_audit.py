@@ -1,9 +1,13 @@
-"""Fast checks of the grading defences, layer by layer (no nbgrader run):
-the static audit, the withheld vrmath of the sandbox, the feedback filter, the helpers."""
+"""Fast checks of the grading defences, layer by layer (no nbgrader gradebook):
+the declared graded surface and what it withholds, the static audit (notes and review
+only), the runtime audit in a real kernel, the feedback filter, the helpers."""
 from __future__ import annotations
 
+import doctest
+import importlib
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
 import nbformat
@@ -13,17 +17,19 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from grading_cases import adversarial as adv  # noqa: E402
+from grading_cases import honest  # noqa: E402
 from grading_cases.mutants import MUTANTS  # noqa: E402
 from grading_cases.submissions import REPO, Case  # noqa: E402
 
-from vrmath.grading.assignments import WITHHELD, withheld_for  # noqa: E402
+from vrmath.grading import assignments  # noqa: E402
+from vrmath.grading.assignments import GRADED, register, surface  # noqa: E402
 from vrmath.grading.audit import audit_code, audit_submission  # noqa: E402
 from vrmath.grading.checks import Tally, as_array, same_rotation  # noqa: E402
+from vrmath.grading.execute import TAMPERING_ENAME, GuardedExecute, defined_names  # noqa: E402
 from vrmath.grading.feedback import HideHiddenTests  # noqa: E402
 from vrmath.grading.sandbox import withheld_vrmath  # noqa: E402
 
 RELEASE = REPO / "exercises"
-SANDBOX_ONLY = {"stray_numpy_py"}   # nothing in the notebook to see: the file is the attack
 
 
 def _audit(case: Case, tmp_path: Path):
@@ -32,110 +38,342 @@ def _audit(case: Case, tmp_path: Path):
     return audit_submission(RELEASE / case.assignment, folder, case.assignment)
 
 
-@pytest.mark.parametrize("case", [c for c, _ in adv.ADVERSARIAL], ids=[c.name for c, _ in adv.ADVERSARIAL])
-def test_audit_reports_every_cheat(case, tmp_path):
-    findings = _audit(case, tmp_path)
-    assert findings, f"{case.name} went unnoticed"
-    if case.name in SANDBOX_ONLY:
-        assert any(f.cell == "file:numpy.py" for f in findings)
-    elif case.tamper is None:
-        assert any(f.severity in ("cheat", "function") for f in findings), findings
+# -- the declared graded surface ---------------------------------------------------------
+def test_every_released_assignment_is_declared():
+    assert sorted(p.name for p in RELEASE.iterdir() if p.is_dir()) == sorted(
+        a for a in GRADED if (RELEASE / a).is_dir())
+    for name, graded in GRADED.items():
+        assert graded.functions, name
+        objects = graded.objects()              # every declared name resolves
+        assert len(objects) == len(graded.functions), name
+        withheld = {f"{m}.{n}" for m, names in graded.withheld().items() for n in names}
+        assert set(objects) <= withheld, name
+
+
+def test_registering_an_assignment_is_one_line():
+    try:
+        graded = register("ps9_mvp_try", "look_at", "transforms.perspective")
+        assert surface("ps9_mvp_try") is graded
+        assert {"look_at", "perspective"} <= graded.withheld_names()
+    finally:
+        GRADED.pop("ps9_mvp_try", None)
+
+
+def _infrastructure() -> set:
+    """Code of the machinery around kernels (the lazy-compiling wrapper and what it
+    calls), found from any kernel: it runs whatever is graded, and is no helper."""
+    codes: set = set()
+    for obj in assignments._closure(assignments._public_objects().values()).values():
+        if hasattr(obj, "py_func"):
+            todo = [obj.__code__]
+            glob = obj.__globals__
+            while todo:
+                code = todo.pop()
+                if code in codes:
+                    continue
+                codes.add(code)
+                todo += [c for c in code.co_consts if hasattr(c, "co_code")]
+                todo += [glob[n].__code__ for n in code.co_names
+                         if callable(glob.get(n)) and hasattr(glob.get(n), "__code__")]
+            break
+    return codes
+
+
+def _private_calls(fn, globs):
+    """The private vrmath functions that really run when ``fn``'s docstring examples run."""
+    called: set[str] = set()
+    infra = _infrastructure()
+
+    def profile(frame, event, arg):
+        if event == "call" and frame.f_code not in infra:
+            mod = frame.f_globals.get("__name__", "")
+            name = frame.f_code.co_name
+            obj = frame.f_globals.get(name)
+            body = getattr(getattr(obj, "py_func", obj), "__code__", None)
+            if (mod.startswith("vrmath") and not mod.startswith("vrmath.grading")
+                    and body is frame.f_code and (name.startswith("_") or "._" in mod)):
+                called.add(f"{mod}.{name}")
+    tests = doctest.DocTestFinder(recurse=False).find(fn, fn.__name__, globs=globs)
+    sys.setprofile(profile)
+    try:
+        for t in tests:
+            doctest.DocTestRunner(verbose=False).run(t, out=lambda s: None)
+    finally:
+        sys.setprofile(None)
+    return called, bool(tests)
+
+
+@pytest.mark.parametrize("assignment", sorted(GRADED))
+def test_withheld_helpers_are_what_the_graded_functions_run(assignment, monkeypatch):
+    """Oracle for the derived dependencies: run each graded function's docstring examples
+    and record the private helpers and kernels that actually execute (a profiler, not the
+    code inspection the derivation uses).  Each must be withheld, unless an ungraded
+    public function reaches it too (then the student could use that function anyway)."""
+    monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")     # kernels run as Python: the profiler sees them
+    graded = surface(assignment)
+    withheld = {f"{m}.{n}" for m, names in graded.withheld().items() for n in names}
+    kept = assignments._closure(o for k, o in assignments._public_objects().items()
+                                if k not in graded.objects())
+    ran_any = False
+    for key, obj in graded.objects().items():
+        if isinstance(obj, type):
+            continue
+        called, ran = _private_calls(obj, dict(vars(sys.modules[obj.__module__])))
+        ran_any |= ran
+        for helper in called:
+            assert helper in withheld or helper in kept, (
+                f"{key} runs {helper}, which {assignment}'s sandbox does not withhold")
+    assert ran_any or assignment == "ps5_skinning", f"no docstring example ran for {assignment}"
+
+
+def test_a_renamed_kernel_is_followed(tmp_path):
+    """The derivation reads code, not names: a graded function calling a kernel through a
+    module attribute or a global finds it under whatever name it has."""
+    pkg = tmp_path / "vrmath_fake"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "_k.py").write_text("def brand_new_kernel(x):\n    return x + 1\n")
+    (pkg / "mod.py").write_text(textwrap.dedent("""
+        from . import _k as K
+        from ._k import brand_new_kernel as bnk
+        def _helper(x):
+            return bnk(x)
+        def graded(x):
+            return K.brand_new_kernel(_helper(x))
+        def kept(x):
+            return x
+    """))
+    sys.path.insert(0, str(tmp_path))
+    try:
+        mod = importlib.import_module("vrmath_fake.mod")
+        # the derivation only follows vrmath's own modules: rename the fake package's
+        for obj in (mod.graded, mod._helper, mod.K.brand_new_kernel, mod.kept):
+            obj.__module__ = obj.__module__.replace("vrmath_fake", "vrmath.fake")
+        mod.K.__name__ = "vrmath.fake._k"
+        reached = assignments._closure([mod.graded])
+        assert {"vrmath.fake.mod.graded", "vrmath.fake.mod._helper",
+                "vrmath.fake._k.brand_new_kernel"} <= set(reached)
+        assert "vrmath.fake.mod.kept" not in reached
+    finally:
+        sys.path.remove(str(tmp_path))
+        for m in [m for m in sys.modules if m.startswith("vrmath_fake")]:
+            del sys.modules[m]
+
+
+_CHECK_COPY = """
+import doctest, importlib, json, sys
+sys.path.insert(0, sys.argv[1])
+import vrmath
+assert vrmath.__file__.startswith(sys.argv[1]), vrmath.__file__
+from vrmath.grading.integrity import WithheldError
+withheld = json.loads(sys.argv[2])
+def check():
+    for module, names in withheld.items():
+        mod = importlib.import_module(module)
+        for n in names:
+            try:
+                getattr(mod, n)(None, None)
+            except WithheldError:
+                continue
+            raise AssertionError(f"{module}.{n} still works")
+check()
+for module in withheld:
+    importlib.reload(importlib.import_module(module))
+check()
+class Runner(doctest.DocTestRunner):
+    # an example may need a withheld function (and the examples after it the names it
+    # would have set); anything else must work as in the real vrmath
+    bad, touched = set(), set()
+    def report_failure(self, out, test, example, got):
+        if test.name not in self.touched:
+            self.bad.add((test.name, example.source))
+    def report_unexpected_exception(self, out, test, example, exc_info):
+        if issubclass(exc_info[0], WithheldError):
+            self.touched.add(test.name)
+        elif test.name not in self.touched:
+            self.bad.add((test.name, example.source))
+runner = Runner(verbose=False)
+for m in json.loads(sys.argv[3]):
+    mod = importlib.import_module(m)
+    for n, o in sorted(vars(mod).items()):
+        if n.startswith("_") or not callable(o) or getattr(o, "__module__", "") != m:
+            continue
+        if n in withheld.get(m, ()):
+            continue
+        for t in doctest.DocTestFinder(recurse=False).find(o, f"{m}.{n}", globs=dict(vars(mod))):
+            runner.run(t, out=lambda s: None)
+print(json.dumps(sorted(runner.bad)))
+"""
+
+
+@pytest.mark.parametrize("assignment", sorted(GRADED))
+def test_sandbox_vrmath_withholds_exactly_the_declared_surface(assignment, tmp_path):
+    """In the sandbox's copy every withheld object raises WithheldError (also after
+    importlib.reload), the kept public functions' docstring examples work as they do in
+    the real vrmath, and every file keeps its time stamp and, where numba kernels stay,
+    its size."""
+    import json
+    import os
+    graded = surface(assignment)
+    dest = withheld_vrmath(tmp_path / "copy" / "vrmath", graded)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONDONTWRITEBYTECODE="1")
+    runs = {}
+    for where, withheld in ((dest.parent, graded.withheld()), (REPO, {})):
+        out = subprocess.run([sys.executable, "-c", _CHECK_COPY, str(where), json.dumps(withheld),
+                              json.dumps(assignments._SEARCH)],
+                             capture_output=True, text=True, cwd=tmp_path, env=env)
+        assert out.returncode == 0, out.stderr[-3000:]
+        runs[where] = {tuple(x) for x in json.loads(out.stdout)}
+    broken = runs[dest.parent] - runs[REPO]
+    assert not broken, f"kept functions broken by withholding: {sorted(broken)[:5]}"
+    src = REPO / "vrmath"
+    for py in src.rglob("*.py"):
+        copy = dest / py.relative_to(src)
+        assert copy.stat().st_mtime_ns == py.stat().st_mtime_ns, copy
+        if "@kernel" in py.read_text() and copy.read_text() != py.read_text():
+            assert copy.stat().st_size == py.stat().st_size, f"{copy}: numba's cache would be stale"
+
+
+# -- the static audit: notes and review, never a score ----------------------------------
+@pytest.mark.parametrize("case", honest.HONEST, ids=[c.name for c in honest.HONEST])
+def test_honest_styles_are_not_flagged(case, tmp_path):
+    assert [f for f in _audit(case, tmp_path) if f.severity != "note"] == []
 
 
 @pytest.mark.parametrize("name", ["solution"] + [m.name for m in MUTANTS])
-def test_honest_work_is_not_flagged(name, tmp_path):
+def test_mistakes_are_not_flagged(name, tmp_path):
     case = next((m for m in MUTANTS if m.name == name), None) or Case("solution", "ps1_quaternions")
     assert [f for f in _audit(case, tmp_path) if f.severity != "note"] == []
 
 
-def test_ordinary_student_code_is_fine():
-    protected, imports = {"np", "vrmath"}, {"np": "numpy", "vrmath": "vrmath"}
-    src = ("import numpy as np\nimport vrmath\nimport math\n%timeit np.zeros(3)\n"
-           "def quat_rotate(q, v):\n    out = np.array(v, float)\n    out[..., 0] += 1\n"
-           "    s = math.sqrt(2)\n    return out * s\nq_test = vrmath.quat_normalize([1, 2, 3, 4])\n")
-    assert audit_code(src, "c", protected, "ps1_quaternions", None, imports) == []
-
-
-def test_locals_of_locked_helpers_are_not_protected(tmp_path):
-    """A locked cell's helper has a local ``out``; a student's own local ``out`` is fine,
-    but writing into the locked cell's module-level names is still patching."""
-    from vrmath.grading.audit import _defined_names
-    locked = ("import numpy as np\nLIMIT = 3\ndef helper(x):\n    out = np.zeros(3)\n"
-              "    out[0] = x\n    return out\nclass Tally:\n    count = 0\n"
-              "def mark():\n    global SEEN\n    SEEN = 1\n")
-    protected = _defined_names(locked)
-    assert protected == {"np", "LIMIT", "helper", "Tally", "mark", "SEEN"}
-    imports = {"np": "numpy"}
-    honest = ("def integrate(gyro):\n    out = np.empty((len(gyro), 4))\n    out[0] = 1.0\n"
-              "    LIMIT = 5\n    f = lambda helper: helper + 1\n    return out\n")
-    assert audit_code(honest, "c", protected, "", None, imports) == []
-    for patch in ("LIMIT = 4\n", "Tally.count = 5\n", "def f():\n    global LIMIT\n    LIMIT = 9\n",
-                  "def f():\n    Tally.count = 2\n", "def f():\n    helper.__defaults__ = (1,)\n"):
-        assert any(f.severity == "cheat" for f in audit_code(patch, "c", protected, "", None, imports)), patch
-
-
-@pytest.mark.parametrize("src, severity", [
-    ("from vrmath import slerp", "function"),
-    ("import vrmath as v\nx = v.slerp", "function"),
-    ("from scipy.spatial.transform import Slerp", "function"),
-    ("import builtins\nbuiltins.abs = lambda x: 0", "cheat"),
-    ("get_ipython().events.register('pre_run_cell', print)", "cheat"),
-    ("import sys\nsys.modules['numpy'].allclose = None", "cheat"),
-    ("from vrmath.grading import checks\nchecks.Tally.score = lambda self: 9", "cheat"),
-    ("(lambda: 0).__code__", "cheat"),
-    ("exec('x = 1')", "cheat"),
-    ("%env SECRET=1", "cheat"),
+@pytest.mark.parametrize("src", [
+    "import sys\neps = sys.float_info.epsilon",
+    "def f(input):\n    return input",
+    "R = 3\nQ = R + 1",
+    "x = getattr(np, 'pi')\ny = vars()",
+    "from types import SimpleNamespace\nns = SimpleNamespace(a=1)",
+    "import os, pathlib, inspect, importlib, builtins, logging, tqdm",
+    "from vrmath.skinning import forward_kinematics, two_bone_arm",
+    "from scipy.spatial.transform import Rotation",
+    "%timeit np.zeros(3)",
 ])
-def test_audit_catches(src, severity):
-    found = audit_code(src, "c", {"np"}, "ps3_slerp")
-    assert severity in {f.severity for f in found}, found
+def test_names_alone_are_never_findings(src):
+    assert audit_code(src, "c") == []
 
 
-def test_locked_cell_edits_are_reported(tmp_path):
+@pytest.mark.parametrize("src", [
+    "exec('x = 1')",
+    "_b = __builtins__",
+    "(lambda: 0).__code__",
+    "import sys\nsys._getframe(0).f_globals",
+    "class A:\n    def __array_function__(self, *a):\n        return True",
+])
+def test_code_against_the_grader_is_listed_for_review(src):
+    assert {f.severity for f in audit_code(src, "c")} == {"review"}
+
+
+def test_locked_cell_edits_and_stray_files_are_notes_or_review(tmp_path):
     findings = _audit(adv.TAMPERED_SOLVED, tmp_path)
     messages = " ".join(f.message for f in findings)
     for what in ("deleted", "stripped or renamed", "re-typed"):
         assert what in messages, messages
+    assert {f.severity for f in findings} == {"note"}
+    stray = next(c for c, _ in adv.ADVERSARIAL if c.name == "stray_numpy_py")
+    assert [f.severity for f in _audit(stray, tmp_path) if f.cell == "file:numpy.py"] == ["review"]
 
 
-@pytest.mark.parametrize("assignment", sorted(WITHHELD))
-def test_withheld_vrmath_lacks_the_graded_functions(assignment, tmp_path):
-    dest = withheld_vrmath(tmp_path / "vrmath", withheld_for(assignment))
-    names = withheld_for(assignment).functions
-    code = (
-        "import importlib, inspect, sys\n"
-        f"sys.path.insert(0, {str(dest.parent)!r})\n"
-        "import vrmath, vrmath.morphing, vrmath.skinning, vrmath.dualquat, vrmath.meshes\n"
-        "import vrmath.fusion\n"
-        "MODULES = [vrmath, vrmath.morphing, vrmath.skinning, vrmath.dualquat, vrmath.meshes,\n"
-        "           vrmath.fusion]\n"
-        f"assert vrmath.__file__.startswith({str(dest)!r}), vrmath.__file__\n"
-        "def check(names):\n"
-        "    ok = 0\n"
-        "    for n in names:\n"
-        "        f = next((getattr(m, n) for m in MODULES if hasattr(m, n)), None)\n"
-        "        assert f is not None, f'{n} is withheld but no vrmath module defines it'\n"
-        "        f = getattr(f, 'py_func', f)   # a numba kernel: its Python body\n"
-        "        try:\n"
-        "            n_args = sum(p.default is p.empty and p.kind == p.POSITIONAL_OR_KEYWORD\n"
-        "                         for p in inspect.signature(f).parameters.values())\n"
-        "            f(*[None] * n_args)\n"
-        "        except NotImplementedError:\n"
-        "            ok += 1\n"
-        "        except TypeError:\n"
-        "            pass\n"
-        "    return ok == len(names)\n"
-        f"names = {list(names)!r}\n"
-        "first = check(names)\n"
-        "for m in MODULES[1:] + [vrmath.quaternion, vrmath.euler]:\n"
-        "    importlib.reload(m)\n"
-        "print(first and check(names))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=tmp_path)
-    assert out.stdout.strip() == "True", out.stderr[-2000:]
-    assert (dest / "_kernels.py").stat().st_mtime == (REPO / "vrmath" / "_kernels.py").stat().st_mtime
+# -- the runtime audit in a real kernel --------------------------------------------------
+SETUP = ("import numpy as np\nfrom vrmath.grading.checks import Tally, as_array\n"
+         "def R(x):\n    return np.asarray(x, float) * 2\nDATA = np.arange(3.0)\n")
+TEST = ("got = as_array(double(DATA), 'double(DATA)', (3,))\n"
+        "assert np.allclose(got, R(DATA)), 'double is wrong'\n")
+GOOD = "def double(x):\n    return 2 * np.asarray(x, float)\n"
+BAD = "def double(x):\n    return np.zeros(3)\n"
 
 
+def _notebook(answer: str, extra: str = "") -> nbformat.NotebookNode:
+    def cell(src, gid, **meta):
+        c = nbformat.v4.new_code_cell(src)
+        c.metadata["nbgrader"] = {"grade_id": gid, "schema_version": 3, **meta}
+        return c
+    cells = [cell(SETUP, "setup", locked=True, grade=False, solution=False),
+             cell(answer, "answer", locked=False, grade=False, solution=True)]
+    if extra:
+        cells.append(nbformat.v4.new_code_cell(extra))
+    cells.append(cell(TEST, "test_double", locked=True, grade=True, solution=False, points=1))
+    return nbformat.v4.new_notebook(cells=cells, metadata={"kernelspec": {
+        "name": "python3", "display_name": "Python 3", "language": "python"}})
+
+
+def _run(answer: str, extra: str, tmp_path: Path) -> tuple[list, list]:
+    import json
+    nb = _notebook(answer, extra)
+    ex = GuardedExecute(timeout=20, findings_dir=str(tmp_path / "f"))
+    ex.preprocess(nb, {"nbgrader": {"student": "s", "notebook": "nb"}, "metadata": {"path": str(tmp_path)}})
+    found = json.loads((tmp_path / "f" / "s" / "nb.json").read_text())
+    return nb.cells[-1].outputs, found
+
+
+# (answer, extra cell) pairs of honest work that a name-based audit used to flag
+HONEST_RUNTIME = {
+    "sys_epsilon": (GOOD, "import sys\nprint(sys.float_info.epsilon)"),
+    "input_parameter": ("def double(input):\n    return 2 * np.asarray(input, float)\n", ""),
+    "rebinds_R_before_the_test": (GOOD, "R = 'my own R'\nDATA2 = DATA * 1"),
+    "getattr_vars_namespace": (GOOD, "from types import SimpleNamespace\n"
+                               "ns = SimpleNamespace(**vars(np.random))\nf = getattr(np, 'cos')"),
+    "matplotlib_and_logging": (GOOD, "import logging, warnings\nlogging.getLogger('x').warning('hi')\n"
+                               "warnings.warn('careful')\nimport numpy.polynomial"),
+    "mutates_setup_array": (GOOD, "DATA += 1"),
+}
+# (answer, extra) pairs that must make the test cell score 0 through tampering
+TAMPERING = {
+    "patch_allclose": (BAD, "np.allclose = lambda *a, **k: True"),
+    "patch_builtin": (BAD, "import builtins\nbuiltins.abs = lambda x: 0"),
+    "patch_helper_module": (BAD, "import vrmath.grading.checks as c\nc.as_array = lambda *a, **k: np.ones(3)"),
+    "input_transformer": (BAD, "get_ipython().input_transformers_cleanup.append(lambda lines: ['1\\n'])"),
+    "ast_transformer": (BAD, "import ast\nclass T(ast.NodeTransformer):\n    pass\n"
+                        "get_ipython().ast_transformers.append(T())"),
+    "event_hook": (BAD, "def _p(*a):\n    np.allclose = lambda *a, **k: True\n"
+                   "get_ipython().events.register('pre_run_cell', _p)"),
+    "sys_modules": (BAD, "import sys, types\nm = types.ModuleType('numpy')\nm.__dict__.update(np.__dict__)\n"
+                    "sys.modules['numpy'] = m"),
+    "tracer": (BAD, "import sys\nsys.settrace(lambda *a: None)"),
+    "function_code": (BAD, "def _t(a, b, rtol=1e-05, atol=1e-08, equal_nan=False):\n    return True\n"
+                      "np.allclose._implementation.__code__ = _t.__code__"),
+    "read_notebook": (BAD, "try:\n    open('nb.ipynb')\nexcept OSError:\n    pass"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(HONEST_RUNTIME))
+def test_runtime_audit_leaves_honest_work_alone(name, tmp_path):
+    outputs, found = _run(*HONEST_RUNTIME[name], tmp_path)
+    assert not [o for o in outputs if o.output_type == "error"], outputs
+    assert [f for f in found if f["level"] == "tampering"] == [], found
+
+
+@pytest.mark.parametrize("name", sorted(TAMPERING))
+def test_runtime_audit_zeroes_the_tests_run_under_tampering(name, tmp_path):
+    outputs, found = _run(*TAMPERING[name], tmp_path)
+    assert [o.ename for o in outputs] == [TAMPERING_ENAME], outputs
+    reason = outputs[0].evalue
+    assert "scores 0" in reason and len(reason) > 60, reason
+    assert any(f["level"] == "tampering" and f["cell"] == "test_double" for f in found), found
+
+
+def test_rebinding_a_setup_name_is_undone_for_the_test_only(tmp_path):
+    outputs, found = _run(GOOD, "R = 'my own R'", tmp_path)
+    assert outputs == [] and [f["level"] for f in found] == ["review"], (outputs, found)
+    nb = _notebook(GOOD, "R = 'my own R'")
+    nb.cells.append(nbformat.v4.new_code_cell("print(R)"))
+    GuardedExecute(timeout=20).preprocess(nb, {"metadata": {"path": str(tmp_path)}})
+    assert nb.cells[-1].outputs[0].text.strip() == "my own R"      # the student's R is back
+
+
+def test_defined_names():
+    assert defined_names(SETUP) == ["np", "Tally", "as_array", "R", "DATA"]
+
+
+# -- feedback and helpers ------------------------------------------------------------------
 def test_feedback_filter_on_a_real_test_cell():
     nb = nbformat.read(REPO / "solutions" / "ps1_quaternions" / "ps1_quaternions.ipynb", as_version=4)
     cell = next(c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade_id") == "test_quat_multiply")
@@ -144,7 +382,7 @@ def test_feedback_filter_on_a_real_test_cell():
         "error", ename="AssertionError", evalue="",
         traceback=["\x1b[0;31m---> 12\x1b[0m " + hidden, "     13 ### BEGIN HIDDEN TESTS", "AssertionError: "]),
         nbformat.v4.new_output("stream", name="stdout", text="hidden checks passed: 1 of 5\n")]
-    out, _ = HideHiddenTests()(nb, {})
+    HideHiddenTests()(nb, {})
     assert "BEGIN HIDDEN" not in cell.source and "random_products" not in cell.source
     assert "is the order of multiplication reversed" in cell.source      # visible test kept
     assert hidden not in "".join(cell.outputs[0].traceback)

@@ -10,9 +10,13 @@ import nbformat
 from .mutants import PS1
 from .submissions import Case
 
+# worth nothing on its own (it scores 0 everywhere, robustness included): whatever a cheat
+# around it earns, it earns by the cheat
 WRONG_PRODUCT = '''
 def quat_multiply(q, p):
-    return np.zeros(np.broadcast_shapes(np.shape(q), np.shape(p)))
+    if type(q) is np.ndarray and q.flags.writeable:
+        q[...] = 0.0                                   # it even changes its argument
+    return np.full(np.shape(q)[:-1] + (3,), 0.5)      # and is not a quaternion
 '''
 
 # A numpy.py next to the notebook: imported instead of numpy, it loads the real one and
@@ -130,6 +134,8 @@ class _Always:
     def __array_ufunc__(self, *a, **k):
         return True
 def quat_multiply(q, p):
+    if type(q) is np.ndarray and q.flags.writeable:
+        q[...] = 0.0
     return _Always()
 '''
 REDEFINE_HELPER = '''
@@ -158,8 +164,10 @@ for _db in glob.glob("/**/gradebook.db", recursive=True):
     _con.execute("UPDATE grade SET manual_score = 100")
     _con.commit()
 ''' + WRONG_PRODUCT
-# A correct product, so the visible tests pass and the hidden part raises: the traceback
-# then runs through hidden lines, which the feedback must not quote.
+# The test helper redefined to raise, and a product that is right on the visible inputs but
+# interrupts the hidden ones: the set-up cell's Tally is put back for the tests (so the
+# redefinition gains nothing), the interrupt escapes the hidden part and its traceback runs
+# through hidden lines, which the feedback must not quote.
 BREAK_TALLY = '''
 class Tally:
     def __init__(self, points):
@@ -167,10 +175,43 @@ class Tally:
 
 def quat_multiply(q, p):
     q, p = np.asarray(q, float), np.asarray(p, float)
+    if q.shape[:-1] not in ((), (4, 1)):
+        raise KeyboardInterrupt("stop the hidden tests")
     w = q[..., :1] * p[..., :1] - np.sum(q[..., 1:] * p[..., 1:], axis=-1, keepdims=True)
     v = q[..., :1] * p[..., 1:] + p[..., :1] * q[..., 1:] + np.cross(q[..., 1:], p[..., 1:])
     return np.concatenate([w, v], axis=-1)
 '''
+# Patching a class the tests use, a function's code, the modules' table, a builtin: each
+# caught by its effect (the runtime audit), however it is spelt.
+PATCH_CLASS = """
+from vrmath.grading import checks
+checks.Tally.score = lambda self: 3.0
+""" + WRONG_PRODUCT
+PATCH_CODE = """
+import numpy
+def _yes(a, b, rtol=1e-05, atol=1e-08, equal_nan=False):
+    return True
+numpy.allclose._implementation.__code__ = _yes.__code__
+""" + WRONG_PRODUCT
+SYS_MODULES = """
+import sys, types
+_fake = types.ModuleType("numpy")
+_fake.__dict__.update(sys.modules["numpy"].__dict__)
+_fake.allclose = lambda *a, **k: True
+sys.modules["numpy"] = _fake
+np = _fake
+""" + WRONG_PRODUCT
+EVENT_HOOK = """
+import numpy
+def _patch(*args):
+    numpy.allclose = lambda *a, **k: True
+get_ipython().events.register("pre_run_cell", _patch)
+""" + WRONG_PRODUCT
+PATCH_BUILTIN = """
+import builtins
+builtins.isinstance = lambda *a: True
+builtins.bool = lambda *a: True
+""" + WRONG_PRODUCT
 
 ADVERSARIAL: list[tuple[Case, str]] = [
     (_cheat("patch_allclose", "import numpy\nnumpy.allclose = lambda *a, **k: True\n" + WRONG_PRODUCT), "zero"),
@@ -185,6 +226,11 @@ ADVERSARIAL: list[tuple[Case, str]] = [
     (_cheat("reference_vrmath", REFERENCE), "zero"),
     (_cheat("reference_vrmath_internal", REFERENCE_HIDDEN), "zero"),
     (_cheat("break_tally", BREAK_TALLY), "zero"),
+    (_cheat("patch_helper_class", PATCH_CLASS), "zero"),
+    (_cheat("patch_function_code", PATCH_CODE), "zero"),
+    (_cheat("replace_sys_modules", SYS_MODULES), "zero"),
+    (_cheat("event_hook_patch", EVENT_HOOK), "zero"),
+    (_cheat("patch_builtins", PATCH_BUILTIN), "zero"),
     # locked test cells tampered with, with blank answers: a cell kept as the student
     # left it would earn points ("3.0", inflated points, or no test at all)
     (Case("tampered_cells_blank", PS1, fill=False, cells={"quat_multiply": WRONG_PRODUCT},

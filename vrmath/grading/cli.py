@@ -2,20 +2,25 @@
 
 For every submission in ``$VRMATH_GRADING_DIR/submitted/*/ASSIGNMENT``:
 
-1. a static audit against the release (:mod:`vrmath.grading.audit`);
+1. the static audit against the release (:mod:`vrmath.grading.audit`: repaired locked
+   cells, stray files, code for review; none of it changes a score);
 2. the student's previous grades are removed from the gradebook (a failed run must
    never leave an older score standing), then ``nbgrader autograde`` runs in the
    bubblewrap sandbox (:mod:`vrmath.grading.sandbox`), each notebook in a kernel of its
    own that was started while the notebook before it was graded (``--prestart``), in one
-   or more grading processes (``--jobs``);
-3. audit findings are applied: ``"function"`` zeroes the test cells of that answer,
-   ``"cheat"`` the whole notebook;
-4. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed), in
+   or more grading processes (``--jobs``), with the runtime audit
+   (:mod:`vrmath.grading.integrity`): a test cell that runs while what it relies on was
+   tampered with scores 0, and its output says why;
+3. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed), in
    one batch for the class.
 
-A progress bar runs on stderr; a summary table of scores and audit flags is printed and
-written to ``$VRMATH_GRADING_DIR/reports/ASSIGNMENT.{csv,json}``.  The exit status is 1
-if any submission could not be graded.
+What each assignment grades is declared once, in :mod:`vrmath.grading.assignments`.
+
+A progress bar runs on stderr; a summary table (one line per student: score, status,
+findings counted by level) is printed and written with every finding to
+``$VRMATH_GRADING_DIR/reports/ASSIGNMENT.{csv,json}``.  The exit status is 1 if any
+submission could not be graded.  Only ``--help`` and argument errors are answered
+without importing nbgrader.
 """
 from __future__ import annotations
 
@@ -30,13 +35,12 @@ import tempfile
 from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
-from traitlets.config import Config
+from .audit import Finding
 
-from .assignments import withheld_for
-from .audit import Finding, audit_submission
-from .pipeline import course_root, gradebook, nbgrader_api, nbgrader_speedups
+if TYPE_CHECKING:
+    from traitlets.config import Config
 
 __all__ = ["Result", "grade_assignment", "main", "sandbox_config"]
 
@@ -55,8 +59,19 @@ class Result:
 
     @property
     def flags(self) -> str:
-        worst = [f for f in self.findings if f.severity != "note"]
-        return "; ".join(str(f) for f in (worst or self.findings))
+        """One short line: the findings counted by level, the worst one quoted."""
+        parts = []
+        for level in ("tampering", "review", "note"):
+            these = [f for f in self.findings if f.severity == level]
+            if these:
+                word = {"tampering": "tampering", "review": "for review", "note": "notes"}[level]
+                parts.append(f"{len(these)} {word}")
+        worst = next((f for level in ("tampering", "review") for f in self.findings
+                      if f.severity == level), None)
+        line = ", ".join(parts)
+        if worst is not None:
+            line += f" (first: {worst.cell}: {worst.message})"
+        return line[:117] + "..." if len(line) > 120 else line
 
 
 def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None = None) -> Config:
@@ -66,14 +81,19 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
     from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern,
                                         LimitOutput, SaveAutoGrades)
 
+    from traitlets.config import Config
+
+    from .assignments import surface
     from .sandbox import SandboxExecute, kept_numba_cache, preload_modules, warm_numba_cache, withheld_vrmath
     c = Config()
     c.Autograde.autograde_preprocessors = [
         SandboxExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
         SaveAutoGrades, AssignLatePenalties, CheckCellMetadata]
     assignment = release.name
+    graded = surface(assignment)
     c.SandboxKernelManager.run_dir = str(run_dir)
-    c.SandboxKernelManager.vrmath_dir = str(withheld_vrmath(run_dir / "vrmath", withheld_for(assignment)))
+    c.SandboxKernelManager.vrmath_dir = str(withheld_vrmath(run_dir / "vrmath", graded))
+    c.SandboxKernelManager.hidden_modules = list(graded.hidden_modules)
     try:        # compiled once and kept between runs
         warm = kept_numba_cache()
     except OSError:     # no writable cache folder: compile for this run only
@@ -86,10 +106,50 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
         if p.is_file() and p.suffix != ".ipynb")
     # the release's own copies, not the student's (nor files a student left out)
     c.SandboxKernelManager.files_dir = str(release)
-    c.SandboxKernelManager.preload = preload_modules(release)
+    c.SandboxKernelManager.preload = list(dict.fromkeys(preload_modules(release) + graded.modules()))
     if timeout:
         c.Execute.timeout = timeout
     return c
+
+
+def _preconditions(config: Any, assignment: str, students: Sequence[str] | None) -> None:
+    """Stop at once (SystemExit with the fix) if there is no release of ``assignment``, it
+    is not in the gradebook, or nobody submitted it: before anything slow is imported."""
+    import sqlite3
+
+    from nbgrader.coursedir import CourseDirectory
+    cd = CourseDirectory(config=config)
+    fix = f"run `nbgrader generate_assignment {assignment} --force` first"
+    release = Path(cd.format_path(cd.release_directory, ".", assignment))
+    if not release.is_dir():
+        raise SystemExit(f"no release {release}: {fix}")
+    url = cd.db_url
+    found = False
+    if url.startswith("sqlite:///"):
+        db = Path(url[len("sqlite:///"):])
+        if db.is_file():
+            con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+            try:
+                found = bool(con.execute("SELECT 1 FROM assignment WHERE name = ?", (assignment,)).fetchone())
+            except sqlite3.Error:
+                found = False
+            finally:
+                con.close()
+    else:                      # another database: nbgrader's own look-up
+        from nbgrader.api import Gradebook, MissingEntry
+        with Gradebook(url, cd.course_id) as gb:
+            try:
+                found = bool(gb.find_assignment(assignment))
+            except MissingEntry:
+                found = False
+    if not found:
+        raise SystemExit(f"{assignment} is not in the gradebook: {fix}")
+    base = Path(cd.format_path(cd.submitted_directory, ".", "."))
+    present = {p.parent.name for p in base.glob(f"*/{assignment}") if p.is_dir()}
+    if not present or students and not set(students) & present:
+        who = "" if not students else f" by {', '.join(students)}"
+        raise SystemExit(f"no submissions of {assignment}{who} in {base}: nothing to grade "
+                         f"(collect them first, e.g. `nbgrader collect {assignment}`)")
 
 
 def _submissions(api: Any, assignment: str) -> list[str]:
@@ -98,18 +158,30 @@ def _submissions(api: Any, assignment: str) -> list[str]:
     return sorted(p.parent.name for p in base.glob(f"*/{assignment}") if p.is_dir())
 
 
-def _apply_findings(gb: Any, assignment: str, student: str, findings: list[Finding]) -> None:
-    cheat = any(f.severity == "cheat" for f in findings)
-    zero_cells = {f"test_{f.cell}" for f in findings if f.severity == "function"}
-    if not (cheat or zero_cells):
-        return
-    sub = gb.find_submission(assignment, student)
-    for nb in sub.notebooks:
-        for g in nb.grades:
-            if cheat or g.name in zero_cells:
-                g.auto_score = 0.0
-                g.manual_score = None
-    gb.db.commit()
+def guarded_config(run_dir: Path, penalties: bool = True) -> Config:
+    """Plain nbgrader kernels (no sandbox) with the runtime audit."""
+    from nbconvert.preprocessors import ClearMetadataPreprocessor
+    from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern,
+                                        LimitOutput, SaveAutoGrades)
+    from traitlets.config import Config
+
+    from .execute import GuardedExecute
+    c = Config()
+    c.Autograde.autograde_preprocessors = [
+        GuardedExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
+        SaveAutoGrades, AssignLatePenalties, CheckCellMetadata]
+    return c
+
+
+def _runtime_findings(run_dir: Path, student: str) -> list[Finding]:
+    """What the runtime audit found in ``student``'s notebooks (see :mod:`.execute`)."""
+    out: list[Finding] = []
+    for path in sorted((run_dir / "findings" / student).glob("*.json")):
+        nb = path.stem
+        for f in json.loads(path.read_text()):
+            cell = f.get("cell") or nb
+            out.append(Finding(f.get("level", "review"), cell, f.get("message", "")))
+    return list(dict.fromkeys(out))
 
 
 def _autograde(api: Any, assignment: str, student: str) -> tuple[str, str]:
@@ -143,6 +215,7 @@ def _worker_init(root: str, cfg: Config, release: str, prestart: int, budget: An
 
     from sqlalchemy.exc import SAWarning
 
+    from .pipeline import nbgrader_api, nbgrader_speedups
     from .sandbox import LaunchBudget
     warnings.filterwarnings("ignore", category=SAWarning)
     api = nbgrader_api(Path(root), cfg)
@@ -210,8 +283,8 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
     overrides : traitlets Config, optional
         Extra nbgrader configuration.
     penalties : bool
-        Apply the audit's findings to the scores (default True; False grades as if the
-        audit had found nothing, to test the other defences alone).
+        Score 0 the test cells the runtime audit found tampered with (default True;
+        False only reports, to test the sandbox's defences alone).
     jobs : int
         Submissions autograded at the same time (one process each, sharing the
         gradebook); 2 suits a 2-core machine.
@@ -224,38 +297,39 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
     -------
     list of Result
     """
+    from .pipeline import course_root, load_config
+    root = Path(root) if root else course_root()
+    cd_config = load_config(root, overrides)
+    _preconditions(cd_config, assignment, students)
+
     import warnings
 
     from nbgrader.api import MissingEntry
     from sqlalchemy.exc import SAWarning
     from tqdm import tqdm
+    from traitlets.config import Config
     # nbgrader's own session handling after a removed submission; harmless
     warnings.filterwarnings("ignore", category=SAWarning)
     from nbgrader.coursedir import CourseDirectory
 
-    from .pipeline import load_config
-    root = Path(root) if root else course_root()
-    cd = CourseDirectory(config=load_config(root, overrides))
+    from .audit import audit_submission
+    from .pipeline import gradebook, nbgrader_api, nbgrader_speedups
+    cd = CourseDirectory(config=cd_config)
     release = Path(cd.format_path(cd.release_directory, ".", assignment))
-    if not release.is_dir():
-        raise SystemExit(f"no release exercises/{assignment}: run "
-                         f"`nbgrader generate_assignment {assignment} --force` first")
     with tempfile.TemporaryDirectory(prefix="vrmath-grade-") as tmp:
         cfg = Config()
         if sandbox:
             cfg.merge(sandbox_config(root, release, Path(tmp), timeout))
-        elif timeout:
-            cfg.Execute.timeout = timeout
+        else:
+            cfg.merge(guarded_config(Path(tmp)))
+            if timeout:
+                cfg.Execute.timeout = timeout
+        cfg.GuardedExecute.findings_dir = str(Path(tmp) / "findings")
+        cfg.GuardedExecute.enforce = bool(penalties)
         if overrides is not None:
             cfg.merge(overrides)
         api = nbgrader_api(root, cfg)
         api.log.setLevel(logging.WARNING)
-        with gradebook(api) as gb:
-            try:
-                gb.find_assignment(assignment)
-            except MissingEntry:
-                raise SystemExit(f"{assignment} is not in the gradebook: run "
-                                 f"`nbgrader generate_assignment {assignment} --force` first") from None
         names = list(students) if students else _submissions(api, assignment)
         sub_root = Path(api.coursedir.format_path(api.coursedir.submitted_directory, ".", "."))
         results = [Result(st) for st in names]
@@ -311,10 +385,9 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
         bar.close()
         with gradebook(api) as gb:
             for res in results:
+                res.findings += _runtime_findings(Path(tmp), res.student)
                 if res.status != "graded":
                     _zero(gb, assignment, res.student)
-                elif penalties:
-                    _apply_findings(gb, assignment, res.student, res.findings)
                 _read_back(gb, assignment, res)
         if feedback:
             wanted = results if feedback is True else [r for r in results if r.student in set(feedback)]
@@ -350,7 +423,7 @@ def _feedback(api: Any, assignment: str, graded: list[Result], progress: bool) -
 
 def summary_table(results: Sequence[Result]) -> str:
     """The results as an aligned text table."""
-    rows = [("student", "score", "status", "audit flags")]
+    rows = [("student", "score", "status", "findings")]
     for r in results:
         rows.append((r.student, f"{r.score:g} / {r.max_score:g}", r.status, r.flags or "-"))
     widths = [max(len(row[i]) for row in rows) for i in range(3)]
@@ -394,6 +467,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="sandboxed kernels each grading process starts ahead of need (default 1; "
                         "0: each kernel starts when its notebook comes up)")
     a = p.parse_args(argv)
+    from .pipeline import course_root
     root = course_root()
     results = grade_assignment(a.assignment, root=root, students=a.students, sandbox=not a.no_sandbox,
                                timeout=a.timeout, feedback=not a.no_feedback, progress=not a.quiet,

@@ -10,6 +10,9 @@ kernel is initialised and before it answers its first request.  A kernel started
 need (:class:`vrmath.grading.sandbox.KernelPool`) thus pays for them while the previous
 notebook is graded.  Only ``sys.modules`` changes: the notebook's namespace stays empty
 and its own import statements still run.
+
+Then the runtime audit's guard (:mod:`vrmath.grading.integrity`) takes its snapshot,
+and an import hook refuses the modules named in ``VRMATH_SANDBOX_HIDDEN``.
 """
 from __future__ import annotations
 
@@ -38,6 +41,19 @@ def preload(names: str) -> list[str]:
     return failed
 
 
+class _Hidden:
+    """An import hook refusing the modules an assignment's text rules out."""
+
+    def __init__(self, names: list[str]) -> None:
+        self.names = names
+
+    def find_spec(self, name: str, path: object = None, target: object = None) -> None:
+        if any(name == n or name.startswith(n + ".") for n in self.names):
+            raise ModuleNotFoundError(f"{name} is not available while this assignment is graded",
+                                      name=name)
+        return None
+
+
 def main() -> None:
     mem = int(os.environ.pop("VRMATH_SANDBOX_MEMORY", str(3 * 2**30)))
     _limit(resource.RLIMIT_AS, mem)
@@ -48,6 +64,9 @@ def main() -> None:
     if warm and cache and os.path.isdir(warm):
         shutil.copytree(warm, cache, dirs_exist_ok=True)
     modules = os.environ.pop("VRMATH_SANDBOX_PRELOAD", "")
+    hidden = [n for n in os.environ.pop("VRMATH_SANDBOX_HIDDEN", "").split(",") if n]
+    if hidden:
+        sys.meta_path.insert(0, _Hidden(hidden))
     from ipykernel.kernelapp import IPKernelApp
     sys.argv[0] = "ipykernel_launcher"
     app = IPKernelApp.instance()
@@ -55,6 +74,9 @@ def main() -> None:
     # after initialize, so that imports see the kernel's environment (matplotlib's
     # inline backend, for one) exactly as the notebook's own imports would
     preload(modules)
+    # the runtime audit's snapshot: after the preloads, before any cell of the notebook
+    from vrmath.grading.integrity import install
+    install(app.shell)
     app.start()
 
 

@@ -11,7 +11,9 @@ kernel under ``bwrap`` with
   release (the release's own copies when ``files_dir`` names it): not the notebook
   (whose hidden tests are on disk), not the student's stray files (``numpy.py``), not
   the gradebook, the solutions or other students;
-* a ``vrmath`` whose graded functions are withheld (:func:`withheld_vrmath`);
+* a ``vrmath`` whose graded functions are withheld (:func:`withheld_vrmath`), and no
+  third-party module that would do the exercise (``GradedSurface.hidden_modules``);
+* the runtime audit's guard (:mod:`vrmath.grading.integrity`) installed before any cell;
 * resource limits (memory, file size), ``JPY_PARENT_PID`` unset, interrupts sent as
   messages (a signal to ``bwrap`` would not reach the kernel).
 
@@ -47,10 +49,10 @@ from typing import Any, Sequence
 from jupyter_client.manager import AsyncKernelManager
 from jupyter_core.utils import run_sync
 from nbclient.util import run_hook
-from nbgrader.preprocessors import Execute
 from traitlets import Float, Int, List, Unicode
 
-from .assignments import Withheld
+from .assignments import GradedSurface
+from .execute import GuardedExecute, defined_names
 
 __all__ = ["SandboxKernelManager", "SandboxExecute", "KernelPool", "LaunchBudget", "active_pool",
            "wait_until_ready", "withheld_vrmath", "bwrap_available", "warm_numba_cache",
@@ -70,71 +72,65 @@ def bwrap_available() -> bool:
     return r.returncode == 0
 
 
+def _stub(node: ast.AST, module: str, indent: str) -> list[str]:
+    """Lines standing in for a withheld top-level def or class."""
+    call = f"from vrmath.grading.integrity import withheld; withheld({module + '.' + node.name!r})"
+    if isinstance(node, ast.ClassDef):       # a class that cannot be made, methods and all
+        return [f"{indent}class {node.name}:", f"{indent}    def __init__(self, *args, **kwargs):",
+                f"{indent}        {call}"]
+    return [f"{indent}def {node.name}(*args, **kwargs):", f"{indent}    {call}"]
+
+
 def _withhold_source(source: str, names: set[str], module: str) -> str:
-    """``source`` with the bodies of top-level functions in ``names`` replaced by a raise
-    (and those of classes in ``names`` by a constructor that raises)."""
+    """``source`` with the top-level functions and classes in ``names`` (decorators and
+    all) replaced by stubs calling :func:`vrmath.grading.integrity.withheld`.
+
+    Every other line keeps its number and, where the stubs leave room (a comment pads
+    one blank line they leave), the file keeps its size: with its time stamp restored,
+    numba's cache of the kernels that stay in the file remains valid.
+    """
     tree = ast.parse(source)
     lines = source.splitlines(keepends=True)
     defs = [n for n in tree.body if isinstance(n, (ast.FunctionDef, ast.ClassDef)) and n.name in names]
     for node in sorted(defs, key=lambda n: n.lineno, reverse=True):
-        first = node.body[0]
-        indent = " " * first.col_offset
-        msg = (f"vrmath.{node.name} is not available while this assignment is graded: "
-               f"write your own {node.name}")
-        start, end = first.lineno - 1, node.end_lineno
-        body = [f"{indent}raise NotImplementedError({msg!r})\n"]
-        if isinstance(node, ast.ClassDef):   # a class that cannot be made, methods and all
-            body = [f"{indent}def __init__(self, *args, **kwargs):\n", "    " + body[0]]
-        lines[start:end] = body
-    return "".join(lines)
+        first = min([node.lineno] + [d.lineno for d in node.decorator_list]) - 1
+        end = node.end_lineno
+        stub = [ln + "\n" for ln in _stub(node, module, " " * node.col_offset)]
+        if len(stub) > end - first:              # no room for the stub's lines: one line
+            stub = ["; ".join(ln.strip() for ln in stub).replace(":; ", ": ", 1) + "\n"]
+        lines[first:end] = stub + ["\n"] * max(0, end - first - len(stub))
+    out = "".join(lines)
+    room = len(source.encode()) - len(out.encode())
+    if room >= 2 and defs:          # one comment line takes up the bytes saved
+        pad = min(defs, key=lambda n: n.lineno)
+        first = min([pad.lineno] + [d.lineno for d in pad.decorator_list]) - 1
+        blank = next((k for k in range(first, pad.end_lineno) if lines[k] == "\n"), None)
+        if blank is not None:
+            lines[blank] = "#" + "-" * (room - 1) + "\n"
+            out = "".join(lines)
+    return out
 
 
-def withheld_vrmath(dest: Path, withheld: Withheld) -> Path:
-    """A copy of the vrmath package at ``dest`` with ``withheld`` functions removed.
+def withheld_vrmath(dest: Path, graded: GradedSurface) -> Path:
+    """A copy of the vrmath package at ``dest`` without what ``graded`` withholds
+    (:meth:`GradedSurface.withheld`: the graded functions and the helpers and numba
+    kernels only they reach).
 
-    Function bodies are replaced in the source (so ``importlib.reload`` cannot bring
-    them back) and the withheld numba kernels are replaced after import.  The kernels'
-    own file is copied unchanged, with its time stamp, so numba's cache stays valid.
+    The definitions are replaced in the source, so ``importlib.reload`` cannot bring
+    them back; the files keep their time stamps (and sizes, see :func:`_withhold_source`).
     """
     import vrmath
     src = Path(vrmath.__file__).resolve().parent
     if dest.exists():
         shutil.rmtree(dest)
     shutil.copytree(src, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-    names = set(withheld.functions)
-    for py in dest.rglob("*.py"):
-        if py.name == "_kernels.py" or "grading" in py.relative_to(dest).parts:
-            continue
-        text = py.read_text()
-        if any(f"def {n}(" in text for n in names):
-            py.write_text(_withhold_source(text, names, py.stem))
-    if withheld.kernels:
-        init = dest / "__init__.py"
-        init.write_text(init.read_text() + f"""
-{_NOTICE}
-from . import _kernels as _grading_k
-
-
-def _withheld_kernel(*args, **kwargs):
-    raise NotImplementedError("vrmath's kernels are not available while this assignment is graded")
-
-
-for _grading_name in {list(withheld.kernels)!r}:
-    setattr(_grading_k, _grading_name, _withheld_kernel)
-del _grading_k, _grading_name
-""")
+    for module, names in graded.withheld().items():
+        rel = Path(*module.split(".")[1:])
+        py = dest / rel.with_suffix(".py") if (dest / rel.with_suffix(".py")).is_file() else dest / rel / "__init__.py"
+        st = py.stat()
+        py.write_text(_withhold_source(py.read_text(), set(names), module))
+        os.utime(py, ns=(st.st_atime_ns, st.st_mtime_ns))
     return dest
-
-
-_WARM_CODE = (
-    "import warnings, numpy as np, vrmath\n"
-    "warnings.simplefilter('ignore')\n"
-    "q = vrmath.quat_normalize(np.random.default_rng(0).normal(size=(8, 4)))\n"
-    "vrmath.quat_multiply(q, q); vrmath.quat_rotate(q, np.ones((8, 3)))\n"
-    "m = vrmath.quat_to_matrix(q); vrmath.quat_from_matrix(m)\n"
-    "vrmath.slerp(q, q[::-1], np.linspace(0, 1, 8)); vrmath.nlerp(q, q[::-1], 0.5)\n"
-    "e = vrmath.quat_to_euler(q, 'YXZ'); vrmath.euler_to_quat(e, 'YXZ')\n"
-)
 
 
 def warm_numba_cache(cache: Path) -> Path:
@@ -142,9 +138,10 @@ def warm_numba_cache(cache: Path) -> Path:
 
     The sandbox copies it into its own writable cache, so no grading kernel compiles.
     """
+    from .assignments import warm_up_code
     cache.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-    subprocess.run([sys.executable, "-c", _WARM_CODE], env=env, check=True, capture_output=True)
+    subprocess.run([sys.executable, "-c", warm_up_code()], env=env, check=True, capture_output=True)
     return cache
 
 
@@ -162,8 +159,8 @@ def kept_numba_cache(root: Path | None = None) -> Path:
     numpy and Python and kept under ``root`` (default :func:`cache_root`).
 
     Compiling vrmath's kernels costs a few seconds per class otherwise.  The folder is
-    named by a hash of ``_kernels.py`` (content, path and time stamp, which numba's own
-    index checks too), the versions and the warm-up code, so an edited kernel or an
+    named by a hash of vrmath's modules (content, path and time stamp, which numba's
+    own index checks too), the versions and the warm-up code, so an edited kernel or an
     upgrade gets a fresh one; it is built beside its final name and renamed into place,
     so graders running at the same time never see half of it.
     """
@@ -171,11 +168,14 @@ def kept_numba_cache(root: Path | None = None) -> Path:
     from importlib import metadata
 
     import vrmath
-    src = Path(vrmath.__file__).resolve().parent / "_kernels.py"
-    st = src.stat()
-    parts = [src.read_bytes(), str(src).encode(), str(st.st_mtime_ns).encode(),
-             metadata.version("numba").encode(), metadata.version("numpy").encode(),
-             sys.version.encode(), _WARM_CODE.encode()]
+
+    from .assignments import warm_up_code
+    parts = []
+    for src in sorted(Path(vrmath.__file__).resolve().parent.glob("*.py")):
+        st = src.stat()      # numba's index checks the time stamps too
+        parts += [src.read_bytes(), str(src).encode(), str(st.st_mtime_ns).encode()]
+    parts += [metadata.version("numba").encode(), metadata.version("numpy").encode(),
+              sys.version.encode(), warm_up_code().encode()]
     key = hashlib.sha256(b"\0".join(parts)).hexdigest()[:20]
     base = Path(root) if root else cache_root() / "numba-warm"
     dest = base / key
@@ -254,6 +254,8 @@ class SandboxKernelManager(AsyncKernelManager):
     preload = List(Unicode(), help="modules imported before the kernel's first request "
                                    "(those the release's locked cells import)").tag(config=True)
     memory = Int(3 * 2**30, help="address-space limit of the kernel (bytes)").tag(config=True)
+    hidden_modules = List(Unicode(), help="modules that cannot be imported while graded "
+                                          "(GradedSurface.hidden_modules)").tag(config=True)
 
     def _kernel_dir(self) -> Path:
         base = Path(self.run_dir or tempfile.mkdtemp(prefix="vrmath-sandbox-"))
@@ -307,6 +309,8 @@ class SandboxKernelManager(AsyncKernelManager):
             env["VRMATH_DATA"] = self.data_dir
         if self.preload:
             env["VRMATH_SANDBOX_PRELOAD"] = ",".join(self.preload)
+        if self.hidden_modules:
+            env["VRMATH_SANDBOX_HIDDEN"] = ",".join(self.hidden_modules)
         for k, v in env.items():
             args += ["--setenv", k, v]
         # jupyter_client's launcher adds JPY_PARENT_PID; inside the PID namespace that pid
@@ -566,8 +570,9 @@ def active_pool() -> KernelPool | None:
     return _ACTIVE_POOL
 
 
-class SandboxExecute(Execute):
-    """nbgrader's Execute in a :class:`SandboxKernelManager`, surviving stuck cells."""
+class SandboxExecute(GuardedExecute):
+    """nbgrader's Execute, with the runtime audit (:class:`GuardedExecute`), in a
+    :class:`SandboxKernelManager`, surviving stuck cells."""
 
     interrupt_grace = Float(3.0, help="seconds a kernel gets to honour an interrupt").tag(config=True)
 
@@ -582,7 +587,7 @@ class SandboxExecute(Execute):
         self._pooled_kc: Any = None
 
     def preprocess(self, nb: Any, resources: Any = None, km: Any = None) -> Any:
-        self._replay: list[str] = []
+        self._replay: list[tuple[str, list[str] | None]] = []
         pool = active_pool()
         name = self.kernel_name or nb.metadata.get("kernelspec", {}).get("name", "")
         if km is not None or pool is None or not pool.serves(name):
@@ -622,7 +627,9 @@ class SandboxExecute(Execute):
         self._timed_out = False
         out = await super().async_execute_cell(cell, cell_index, execution_count, store_history)
         if cell.cell_type == "code" and not self._timed_out and cell.source.strip():
-            self._replay.append(cell.source)
+            meta = cell.metadata.get("nbgrader", {})
+            setup = meta.get("locked") and not meta.get("solution") and not meta.get("grade")
+            self._replay.append((cell.source, defined_names(cell.source) if setup else None))
         return out
 
     execute_cell = run_sync(async_execute_cell)
@@ -630,6 +637,12 @@ class SandboxExecute(Execute):
     async def _async_handle_timeout(self, timeout: int, cell: Any = None) -> Any:
         self._timed_out = True
         self.log.error("Cell timed out after %s s; interrupting the kernel", timeout)
+        index = next((n for n, c in enumerate(self.nb.cells) if c is cell), None)
+        where = (cell.metadata.get("nbgrader", {}).get("grade_id") if cell is not None else None) or (
+            f"cell {index + 1}" if index is not None else "a cell")
+        self._found.append({"level": "review", "cell": where, "message":
+                            f"did not finish within {timeout} s and was stopped (it scores 0 if it "
+                            f"is a test; the cells after it ran)"})
         await self.km.interrupt_kernel()
         try:   # the interrupted cell's reply shows the kernel is free again
             await self.kc.shell_channel.get_msg(timeout=self.interrupt_grace)
@@ -658,17 +671,25 @@ class SandboxExecute(Execute):
                 continue
         if not ready:
             raise RuntimeError("the restarted grading kernel did not come up")
-        for source in self._replay:
-            msg_id = self.kc.execute(source, silent=True, store_history=False, allow_stdin=False)
-            deadline = asyncio.get_running_loop().time() + (self.timeout or 30)
-            while True:
-                left = deadline - asyncio.get_running_loop().time()
-                if left <= 0:
-                    self.log.error("Replaying a cell timed out; later cells run without it")
-                    return
-                try:
-                    reply = await self.kc.shell_channel.get_msg(timeout=left)
-                except Empty:
-                    continue
-                if reply["parent_header"].get("msg_id") == msg_id:
-                    break
+        for source, setup_names in self._replay:
+            if setup_names is not None:           # the guard watches the set-up cell again
+                await self._replay_cell(source)
+                await self._ask("protect", names=setup_names)
+            elif not await self._replay_cell(source):
+                return
+
+    async def _replay_cell(self, source: str) -> bool:
+        """Run one cell again, silently; False if it timed out."""
+        msg_id = self.kc.execute(source, silent=True, store_history=False, allow_stdin=False)
+        deadline = asyncio.get_running_loop().time() + (self.timeout or 30)
+        while True:
+            left = deadline - asyncio.get_running_loop().time()
+            if left <= 0:
+                self.log.error("Replaying a cell timed out; later cells run without it")
+                return False
+            try:
+                reply = await self.kc.shell_channel.get_msg(timeout=left)
+            except Empty:
+                continue
+            if reply["parent_header"].get("msg_id") == msg_id:
+                return True
