@@ -10,7 +10,8 @@ their messages) and hidden *checks* (only their labels are shown), each of a *ki
 (``"maths"``, ``"robustness"`` or ``"validation"``).  The mathematics earns
 :data:`MATHS_SHARE` of the cell's points, the other kinds share the rest, and within a
 kind every example or check counts the same, so a function that is right except for one
-case loses that case's share, not the cell.
+case loses that case's share, not the cell. A cell none of whose mathematics passes earns
+nothing (a function returning zeros of the right shape is not "robust").
 
 >>> t = Tally(points=2)
 >>> with t.example("one is one"):
@@ -148,6 +149,8 @@ def explain(exc: BaseException) -> str:
     >>> explain(NameError("name 'q_head' is not defined"))
     "q_head is not defined yet: write its answer cell and run it (name 'q_head' is not defined)"
     """
+    if type(exc) is not NotImplementedError and isinstance(exc, NotImplementedError) and str(exc):
+        return str(exc)          # a subclass with its own message (a withheld library function)
     if isinstance(exc, NotImplementedError):
         frames = traceback.extract_tb(exc.__traceback__) if exc.__traceback__ else []
         where = frames[-1].name if frames else ""
@@ -234,6 +237,9 @@ class Tally:
         return {k: MATHS_SHARE if k == "maths" else round((1.0 - MATHS_SHARE) / len(others), 12) for k in kinds}
 
     def _points(self) -> float:
+        if not any(r.ok for r in self.results if r.kind == "maths") and any(
+                r.kind == "maths" for r in self.results):
+            return 0.0           # robust or careful about bad input, but never right: nothing
         got = 0.0
         for kind, share in self.shares().items():
             mine = [r for r in self.results if r.kind == kind]
