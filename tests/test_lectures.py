@@ -182,3 +182,19 @@ def test_nbval_fails_a_notebook_by_its_cell(tmp_path):
     assert "showed no live widget" in out
     # a released exercise may stop at the student's stub, and nowhere else
     assert [outcome("ps0_x.ipynb", i) for i in range(3)] == ["PASSED", "XFAIL", "FAILED"], out[-3000:]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_try_this_has_an_answer_to_reveal(name):
+    """A "Try this" prompt is followed, in its own cell or the next, by a collapsed answer."""
+    nb = nbformat.read(LECTURES / name, as_version=4)
+    cells = nb.cells + [nbformat.v4.new_markdown_cell("")]
+    prompts = 0
+    for cell, after in zip(cells, cells[1:]):
+        if cell.cell_type == "markdown" and "Try this" in cell.source:
+            prompts += 1
+            text = cell.source + (after.source if after.cell_type == "markdown" else "")
+            answer = re.search(r"<details><summary>[^<]*</summary>\s*\n\n(.+?)\n\n</details>", text, re.S)
+            assert answer and len(answer.group(1)) > 40, \
+                f"{name}: a 'Try this' without an answer to reveal: {cell.source[:80]!r}"
+    assert prompts >= 1
