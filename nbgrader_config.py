@@ -28,7 +28,9 @@ c.CourseDirectory.release_directory = "exercises"
 c.CourseDirectory.submitted_directory = str(GRADING / "submitted")
 c.CourseDirectory.autograded_directory = str(GRADING / "autograded")
 c.CourseDirectory.feedback_directory = str(GRADING / "feedback")
-c.CourseDirectory.db_url = "sqlite:///" + str(GRADING / "gradebook.db")
+# sqlite on local disk; a class hub on Kubernetes names a PostgreSQL database instead
+# (deploy/README.md): sqlite must never sit on NFS.
+c.CourseDirectory.db_url = os.environ.get("VRMATH_GRADEBOOK_URL") or "sqlite:///" + str(GRADING / "gradebook.db")
 # Stray modules next to a submitted notebook (numpy.py, sitecustomize.py, *.pth, ...) would
 # be imported by the grading kernel instead of the real ones: never copy them.
 c.CourseDirectory.ignore = [

@@ -2,12 +2,16 @@
 from __future__ import annotations
 
 import inspect
+import json
+import os
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from numpy.testing import assert_allclose
 
 import vrmath
@@ -77,3 +81,146 @@ def test_layout():
         assert (REPO / d).is_dir(), d
     for f in ["pyproject.toml", "README.md", "DEVELOPERS.md", "Makefile"]:
         assert (REPO / f).is_file(), f
+
+
+# --- the light install: `pip install vrmath` is the mathematics, extras bring the rest ----
+
+#: which extra a module needs (by package prefix); every other module is core
+EXTRA_OF = {"vrmath.viz": "viz", "vrmath.grading": "grading", "vrmath.datasets": "data"}
+
+
+def modules() -> list[str]:
+    pkg = REPO / "vrmath"
+    return sorted(".".join(("vrmath",) + p.relative_to(pkg).with_suffix("").parts).removesuffix(".__init__")
+                  for p in pkg.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def extra_of(module: str) -> str:
+    return next((e for prefix, e in EXTRA_OF.items()
+                 if module == prefix or module.startswith(prefix + ".")), "core")
+
+
+def allowed_distributions(extra: str) -> set[str]:
+    """The installed distributions that ``pip install vrmath[extra]`` pulls in (``core``:
+    plain ``pip install vrmath``), from the installed metadata, transitively."""
+    from importlib import metadata
+
+    from packaging.requirements import Requirement
+    from packaging.utils import canonicalize_name
+
+    seen, todo = set(), [("vrmath", {"" if extra == "core" else extra})]
+    while todo:
+        name, extras = todo.pop()
+        try:
+            reqs = metadata.requires(name) or []
+        except metadata.PackageNotFoundError:
+            continue
+        for r in map(Requirement, reqs):
+            if r.marker and not any(r.marker.evaluate({"extra": e}) for e in extras | {""}):
+                continue
+            key = canonicalize_name(r.name)
+            if key == "vrmath":
+                todo.append(("vrmath", set(r.extras)))
+            elif key not in seen:
+                seen.add(key)
+                todo.append((r.name, set(r.extras)))
+    return seen
+
+
+def only_extra_site(extra: str, dest: Path) -> Path:
+    """A folder of links to exactly the installed distributions of ``allowed_distributions(
+    extra)`` (their packages, modules and metadata): on ``sys.path`` alone, an interpreter
+    sees what ``pip install vrmath[extra]`` would have installed, and nothing else."""
+    from importlib import metadata
+
+    from packaging.utils import canonicalize_name
+
+    allowed = allowed_distributions(extra)
+    dest.mkdir(parents=True)
+    for dist in metadata.distributions():
+        if canonicalize_name(dist.metadata["Name"]) not in allowed:
+            continue
+        for top in {f.parts[0] for f in dist.files or [] if f.parts[0] != ".."}:
+            src = Path(dist.locate_file(top))
+            if src.exists() and not src.suffix == ".pth" and not (dest / top).exists():
+                (dest / top).symlink_to(src)
+    return dest
+
+
+def import_in(site: Path, mods: list[str]) -> subprocess.CompletedProcess:
+    """Import ``mods`` in an isolated interpreter (no site-packages) whose path is the
+    standard library, ``site`` and this repository's vrmath."""
+    code = ("import sys; sys.path[:0] = [sys.argv[1], sys.argv[2]]\n"
+            "for m in sys.argv[3:]: __import__(m)\n"
+            "print('imported', len(sys.argv) - 3)")
+    return subprocess.run([sys.executable, "-I", "-S", "-c", code, str(site), str(REPO), *mods],
+                          capture_output=True, text=True, cwd="/", timeout=300)
+
+
+def test_every_module_imports_with_only_its_extra(tmp_path):
+    """Each module imports where only the core and that module's extra (pyproject.toml)
+    are installed: a module importing something its extra does not declare fails here."""
+    by_extra: dict[str, list[str]] = {}
+    for m in modules():
+        by_extra.setdefault(extra_of(m), []).append(m)
+    assert set(by_extra) == {"core", "viz", "grading", "data"}, by_extra
+    for extra, mods in by_extra.items():
+        allowed = allowed_distributions(extra)
+        assert "numpy" in allowed and ("vtk" in allowed) == (extra == "viz"), (extra, allowed)
+        out = import_in(only_extra_site(extra, tmp_path / extra), mods)
+        assert out.returncode == 0, f"[{extra}] {out.stderr[-1500:]}"
+        assert out.stdout.split() == ["imported", str(len(mods))]
+
+
+def test_a_scene_renders_with_only_the_viz_extra(tmp_path):
+    """The scenes import pyvista and ipywidgets on first use (import vrmath stays cheap):
+    drawing one shows that those lazy imports are declared by `viz` too."""
+    site = only_extra_site("viz", tmp_path / "viz")
+    code = ("import sys; sys.path[:0] = [sys.argv[1], sys.argv[2]]\n"
+            "from vrmath import viz\n"
+            "img = viz.EulerScene(seq='YXZ').show('static')\n"
+            "print(type(img).__name__, len(img.data))")
+    out = subprocess.run([sys.executable, "-I", "-S", "-c", code, str(site), str(REPO)],
+                         capture_output=True, text=True, cwd="/", timeout=300,
+                         env=dict(os.environ, VTK_DEFAULT_OPENGL_WINDOW="vtkOSOpenGLRenderWindow"))
+    assert out.returncode == 0, out.stderr[-2000:]
+    kind, size = out.stdout.split()
+    assert kind == "Image" and int(size) > 1000, out.stdout
+
+
+def test_an_undeclared_import_fails_there(tmp_path):
+    """The check above can fail: where only the core is installed, pyvista, h5py and
+    nbgrader cannot be imported."""
+    site = only_extra_site("core", tmp_path / "core")
+    for module in ("pyvista", "vtk", "ipywidgets", "h5py", "pooch", "nbgrader", "nbformat"):
+        out = import_in(site, [module])
+        assert out.returncode != 0 and "ModuleNotFoundError" in out.stderr, (module, out.stderr[-500:])
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(600)
+def test_plain_install_is_the_mathematics(tmp_path):
+    """`pip install vrmath` into a fresh virtual environment (at the tested versions):
+    numpy, scipy and numba, no scene, notebook or grading stack; every core module imports."""
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = str(venv / "bin" / "python")
+    src = tmp_path / "src"       # a copy, so the build leaves no build/ in the repository
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "work", "grading", "dist", "build", "*.egg-info", "__pycache__",
+        ".hypothesis", "solutions", "lectures", "exercises", "tests", "benchmarks", "slides"))
+    out = subprocess.run([py, "-m", "pip", "install", "-q", "-c", str(REPO / "constraints.txt"),
+                          str(src)], capture_output=True, text=True, timeout=540)
+    assert out.returncode == 0, out.stderr[-3000:]
+    listed = subprocess.run([py, "-m", "pip", "list", "--format=json"], capture_output=True,
+                            text=True, check=True)
+    names = {d["name"].lower() for d in json.loads(listed.stdout)}
+    assert {"numpy", "scipy", "numba", "vrmath"} <= names, names
+    assert not names & {"vtk", "pyvista", "ipywidgets", "jupyterlab", "nbgrader", "h5py",
+                        "pooch", "matplotlib", "ipykernel"}, names
+    core = [m for m in modules() if extra_of(m) == "core"]
+    out = subprocess.run([py, "-c", "import sys\nfor m in sys.argv[1:]: __import__(m)\n"
+                          "import vrmath; print(vrmath.slerp([1, 0, 0, 0], [0, 0, 1, 0], 0.5))", *core],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split()[0].strip("[") == "0.70710678"

@@ -23,10 +23,11 @@ SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
 # libosmesa6: VTK renders offscreen without X (see README, "Headless rendering").
 # chromium: the browser tests drive Debian's Chromium (never a downloaded browser).
 # bubblewrap: the grading sandbox.
+# libnss-wrapper: tests/test_hub.py gives its students Unix accounts without /etc/passwd.
 # nodejs/npm: `make slides` fetches reveal.js and MathJax with npm; the hub test's
 #   configurable-http-proxy is an npm package.  A machine that already has a Node.js
 #   with npm (for example from another repository) keeps it.
-debs=(libosmesa6 libgl1-mesa-dri libegl1 chromium bubblewrap)
+debs=(libosmesa6 libgl1-mesa-dri libegl1 chromium bubblewrap libnss-wrapper)
 command -v npm >/dev/null 2>&1 || debs+=(nodejs npm)
 missing=()
 for p in "${debs[@]}"; do
