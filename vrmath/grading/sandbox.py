@@ -46,10 +46,12 @@ from pathlib import Path
 from queue import Empty
 from typing import Any, Sequence
 
+from jupyter_client.kernelspec import KernelSpecManager
 from jupyter_client.manager import AsyncKernelManager
+from jupyter_client.provisioning import LocalProvisioner
 from jupyter_core.utils import run_sync
 from nbclient.util import run_hook
-from traitlets import Float, Int, List, Unicode
+from traitlets import Float, Int, List, Unicode, default
 
 from .assignments import GradedSurface
 from .execute import GuardedExecute, defined_names
@@ -263,13 +265,18 @@ class SandboxKernelManager(AsyncKernelManager):
         d.mkdir(parents=True, mode=0o700)
         return d
 
-    async def _async_pre_start_kernel(self, **kw: Any) -> Any:
+    @default("kernel_spec_manager")
+    def _sandbox_specs(self) -> KernelSpecManager:
+        return SandboxKernelSpecManager()
+
+    def _prepare(self) -> None:
+        """A private folder for the kernel's sockets and connection file (kept over restarts)."""
         if not getattr(self, "_sandbox_dir", None):
             self._sandbox_dir = self._kernel_dir()
             self.transport = "ipc"
+            self.cache_ports = False
             self.ip = str(self._sandbox_dir / "s")
             self.connection_file = str(self._sandbox_dir / "connection.json")
-        return await super()._async_pre_start_kernel(**kw)
 
     def _bwrap(self, kernel_cmd: list[str], cwd: str) -> list[str]:
         import vrmath
@@ -322,9 +329,9 @@ class SandboxKernelManager(AsyncKernelManager):
             cmd[cmd.index("-m") + 1] = "vrmath.grading.kernel_main"
         return args + cmd
 
-    async def _async_launch_kernel(self, kernel_cmd: list[str], **kw: Any) -> None:
-        if self.kernel_spec is not None:
-            self.kernel_spec.interrupt_mode = "message"
+    def _launch_options(self, kernel_cmd: list[str], kw: dict[str, Any]) -> dict[str, Any]:
+        """The launch arguments of :class:`SandboxProvisioner`: the command wrapped in bwrap,
+        a cleaned environment, the kernel's chatter discarded."""
         cwd = str(kw.get("cwd") or os.getcwd())
         if self.sandbox_cwd:        # bwrap itself starts in the kernel's private folder
             cwd, kw["cwd"] = self.sandbox_cwd, str(self._sandbox_dir)
@@ -337,14 +344,44 @@ class SandboxKernelManager(AsyncKernelManager):
         # the kernel's own chatter ("To connect another client...") is not the student's
         kw.setdefault("stdout", subprocess.DEVNULL)
         kw.setdefault("stderr", subprocess.DEVNULL)
-        await super()._async_launch_kernel(self._bwrap(kernel_cmd, cwd), **kw)
+        kw["cmd"] = self._bwrap(kernel_cmd, cwd)
+        return kw
 
-    async def _async_kill_kernel(self, restart: bool = False) -> None:
+
+class SandboxKernelSpecManager(KernelSpecManager):
+    """Kernel specs as installed, started by :class:`SandboxProvisioner` (jupyter_client's
+    public provisioner interface) and interrupted by message (a signal to ``bwrap`` would
+    not reach the kernel)."""
+
+    def get_kernel_spec(self, kernel_name: str) -> Any:
+        spec = super().get_kernel_spec(kernel_name)
+        spec.metadata = {**(spec.metadata or {}),
+                         "kernel_provisioner": {"provisioner_name": PROVISIONER}}
+        spec.interrupt_mode = "message"
+        return spec
+
+
+#: entry point name of :class:`SandboxProvisioner` (``pyproject.toml``)
+PROVISIONER = "vrmath-sandbox"
+
+
+class SandboxProvisioner(LocalProvisioner):
+    """jupyter_client's local provisioner, launching the kernel of a
+    :class:`SandboxKernelManager` (its parent) under bubblewrap and killing the
+    sandbox's own processes with it."""
+
+    async def pre_launch(self, **kwargs: Any) -> dict[str, Any]:
+        km = self.parent
+        km._prepare()
+        kwargs = await super().pre_launch(**kwargs)
+        return km._launch_options(kwargs.pop("cmd"), kwargs)
+
+    async def kill(self, restart: bool = False) -> None:
         # jupyter_client kills bwrap's process group; the sandbox's own processes are in a
         # session of their own and die with bwrap only once bwrap has armed
         # --die-with-parent, which a kernel killed right after its start may not have
         # done yet.  Freeze bwrap (no new children) and kill what it started first.
-        pid = getattr(self.provisioner, "pid", None) if self.has_kernel else None
+        pid = self.pid if self.process is not None else None
         if pid:
             try:
                 os.kill(pid, signal.SIGSTOP)
@@ -355,13 +392,13 @@ class SandboxKernelManager(AsyncKernelManager):
                 os.kill(child, signal.SIGKILL)
             except ProcessLookupError:
                 pass
-        await super()._async_kill_kernel(restart=restart)
+        await super().kill(restart=restart)
 
-    async def _async_cleanup_resources(self, restart: bool = False) -> None:
-        await super()._async_cleanup_resources(restart=restart)
-        if not restart and getattr(self, "_sandbox_dir", None):
-            shutil.rmtree(self._sandbox_dir, ignore_errors=True)
-
+    async def cleanup(self, restart: bool = False) -> None:
+        await super().cleanup(restart=restart)
+        sandbox = getattr(self.parent, "_sandbox_dir", None)
+        if not restart and sandbox:
+            shutil.rmtree(sandbox, ignore_errors=True)
 
 
 async def wait_until_ready(km: Any, kc: Any, timeout: float = 60.0) -> None:
@@ -581,6 +618,9 @@ class SandboxExecute(GuardedExecute):
         super().__init__(*args, **kwargs)
         # a restarted kernel never sends the idle message of the cell it abandoned
         self.raise_on_iopub_timeout = False
+        # nbclient interrupts a cell that runs out of time (its public way); a kernel that
+        # ignores the interrupt is restarted (:meth:`_after_timeout`)
+        self.interrupt_on_timeout = True
         # a grading kernel is thrown away after its notebook: kill it instead of waiting
         # about half a second for it to shut down politely
         self.shutdown_kernel = "immediate"
@@ -614,7 +654,7 @@ class SandboxExecute(GuardedExecute):
                 await wait_until_ready(self.km, self.kc, self.startup_timeout or 60)
             except Exception as e:
                 self.log.error("Error occurred while starting new kernel client: %s", e)
-                await self._async_cleanup_kernel()
+                await self.km.shutdown_kernel(now=True)
                 raise
         self.kc.allow_stdin = False
         await run_hook(self.on_notebook_start, notebook=self.nb)
@@ -624,9 +664,14 @@ class SandboxExecute(GuardedExecute):
 
     async def async_execute_cell(self, cell: Any, cell_index: int, execution_count: Any = None,
                                  store_history: bool = True) -> Any:
-        self._timed_out = False
+        loop = asyncio.get_running_loop()
+        start = loop.time()
         out = await super().async_execute_cell(cell, cell_index, execution_count, store_history)
-        if cell.cell_type == "code" and not self._timed_out and cell.source.strip():
+        limit = self.timeout_func(cell) if self.timeout_func is not None else self.timeout
+        # nbclient waited for the reply as long as the timeout allows: it timed out
+        if cell.cell_type == "code" and limit and loop.time() - start >= limit:
+            await self._after_timeout(cell, cell_index, limit)
+        elif cell.cell_type == "code" and cell.source.strip():
             meta = cell.metadata.get("nbgrader", {})
             setup = meta.get("locked") and not meta.get("solution") and not meta.get("grade")
             self._replay.append((cell.source, defined_names(cell.source) if setup else None))
@@ -634,23 +679,32 @@ class SandboxExecute(GuardedExecute):
 
     execute_cell = run_sync(async_execute_cell)
 
-    async def _async_handle_timeout(self, timeout: int, cell: Any = None) -> Any:
-        self._timed_out = True
-        self.log.error("Cell timed out after %s s; interrupting the kernel", timeout)
-        index = next((n for n, c in enumerate(self.nb.cells) if c is cell), None)
-        where = (cell.metadata.get("nbgrader", {}).get("grade_id") if cell is not None else None) or (
-            f"cell {index + 1}" if index is not None else "a cell")
-        self._found.append({"level": "review", "cell": where, "message":
-                            f"did not finish within {timeout} s and was stopped (it scores 0 if it "
-                            f"is a test; the cells after it ran)"})
-        await self.km.interrupt_kernel()
-        try:   # the interrupted cell's reply shows the kernel is free again
-            await self.kc.shell_channel.get_msg(timeout=self.interrupt_grace)
-        except Empty:
+    async def _after_timeout(self, cell: Any, cell_index: int, limit: float) -> None:
+        """nbclient has interrupted the kernel (``interrupt_on_timeout``); a kernel that
+        ignores the interrupt is restarted and the cells before this one are replayed, so
+        that only this cell scores 0."""
+        self._found.append({"level": "review", "cell": cell.metadata.get("nbgrader", {}).get(
+            "grade_id") or f"cell {cell_index + 1}", "message":
+            f"did not finish within {limit:g} s and was stopped (it scores 0 if it is a test; "
+            f"the cells after it ran)"})
+        if not await self._responsive(self.interrupt_grace):
             self.log.error("The kernel ignored the interrupt; restarting it and replaying "
                            "the %d cells before this one", len(self._replay))
             await self._restart_and_replay()
-        return {"content": {**self.error_on_timeout, "status": "error"}}
+
+    async def _responsive(self, wait: float) -> bool:
+        """The kernel runs a new (empty) request within ``wait`` seconds."""
+        msg_id = self.kc.execute("", silent=True, store_history=False, allow_stdin=False)
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + wait
+        while (left := deadline - loop.time()) > 0:
+            try:
+                msg = await self.kc.shell_channel.get_msg(timeout=left)
+            except Empty:
+                return False
+            if msg.get("parent_header", {}).get("msg_id") == msg_id:
+                return True
+        return False
 
     async def _restart_and_replay(self) -> None:
         await self.km.restart_kernel(now=True)
