@@ -107,12 +107,22 @@ def test_match_reaches_the_euler_target_by_one_rotation(euler):
 def test_gimbal_lock_is_visible_in_the_rings(euler):
     """At pitch 90 deg the outer and inner rings lie in one plane; elsewhere they do not."""
     def ring_normal(name):
-        p = np.asarray(euler.meshes[name].points)
-        torus = p[np.linalg.norm(p, axis=1) > 0.5]          # the ring, not its axle
+        mesh = euler.meshes[name]
+        p = np.asarray(mesh.points)
+        torus = p[np.asarray(mesh.point_data["ring"]) == 1]  # the ring, not its axle or pivots
+        assert len(torus) > 100
         return np.linalg.svd(torus - torus.mean(0))[2][-1]  # least-variance direction
 
     euler.set_values(e0=25.0, e1=90.0, e2=40.0)
     assert abs(ring_normal("ring0") @ ring_normal("ring2")) > 0.999
+    # each ring's pivots lie on its own axis, where the ring outside it holds it
+    for r in range(3):
+        mesh = euler.meshes[f"ring{r}"]
+        pins = np.asarray(mesh.points)[np.asarray(mesh.point_data["ring"]) == 0]
+        reach = np.linalg.norm(pins, axis=1)
+        far = pins[reach > reach.max() - 0.05]
+        axis = ring_normal(f"ring{r}")
+        assert np.allclose(np.abs(far @ axis), np.linalg.norm(far, axis=1), rtol=0.05)
     assert "LOCKED" in euler.readouts["margin"]
     euler.set_values(e1=45.0)
     assert abs(ring_normal("ring0") @ ring_normal("ring2")) < 0.8

@@ -13,7 +13,7 @@ import numpy as np
 from ..quaternion import quat_from_axis_angle, quat_rotate
 from .scene import _setup_offscreen
 
-__all__ = ["airplane", "gimbal_ring", "AXIS_COLORS", "NOSE"]
+__all__ = ["airplane", "gimbal_ring", "axis_triad", "AXIS_COLORS", "NOSE"]
 
 #: Colours of the x, y and z axes (red, green, blue), used for rings, axes and arrows.
 AXIS_COLORS = ("#d62728", "#2ca02c", "#1f77b4")
@@ -77,12 +77,15 @@ def airplane(length: float = 2.0) -> Any:
     return mesh
 
 
-def gimbal_ring(axis: int, radius: float, tube: float = 0.035, color: Any = None) -> Any:
+def gimbal_ring(axis: int, radius: float, tube: float = 0.035, color: Any = None,
+                pivot_to: float | None = None) -> Any:
     """A gimbal ring turning about coordinate axis ``axis`` (0 = x, 1 = y, 2 = z).
 
-    The ring lies in the plane perpendicular to its axis and carries an axle along the
-    axis, so that two rings whose axes line up (gimbal lock) are seen to lie in one
-    plane with one axle.
+    The ring lies in the plane perpendicular to its axis and carries a thin axle along
+    the axis, so that two rings whose axes line up (gimbal lock) are seen to lie in one
+    plane with one axle.  With ``pivot_to`` it also has its two pivots: pins along the
+    axis from the ring out to radius ``pivot_to`` (the ring it is mounted in, or the
+    stand), with a bearing ball where they meet it.
 
     Parameters
     ----------
@@ -94,27 +97,85 @@ def gimbal_ring(axis: int, radius: float, tube: float = 0.035, color: Any = None
         Radius of the ring's cross-section.
     color : color, optional
         Default :data:`AXIS_COLORS` of the axis.
+    pivot_to : float, optional
+        Radius the pivot pins reach, larger than ``radius``.
 
     Returns
     -------
     pyvista.PolyData
-        Triangles with ``cell_data["rgb"]``.
+        Triangles with ``cell_data["rgb"]``; ``point_data["ring"]`` is 1 on the ring
+        itself and 0 on the axle and pivots.
+
+    Examples
+    --------
+    >>> r = gimbal_ring(1, 1.0, pivot_to=1.3)
+    >>> bool(np.isclose(np.abs(r.points[:, 1]).max(), 1.3 + 0.07, atol=0.01))  # pins + ball
+    True
     """
     if axis not in (0, 1, 2):
         raise ValueError(f"axis must be 0, 1 or 2, got {axis!r}")
+    if pivot_to is not None and not pivot_to > radius:
+        raise ValueError(f"pivot_to must be larger than radius ({radius}), got {pivot_to!r}")
     pv = _setup_offscreen()
     import matplotlib.colors as mcolors
 
     rgb = tuple(int(round(255 * c)) for c in mcolors.to_rgb(color or AXIS_COLORS[axis]))
-    torus = pv.ParametricTorus(ringradius=radius, crosssectionradius=tube, u_res=72, v_res=12,
-                               w_res=12)
-    axle = pv.Cylinder(center=(0, 0, 0), direction=(0, 0, 1), radius=0.3 * tube,
-                       height=2.3 * radius, resolution=12, capping=True)
-    ring = _colored(torus, rgb).merge(_colored(axle, rgb), merge_points=False)
+    torus = _colored(pv.ParametricTorus(ringradius=radius, crosssectionradius=tube, u_res=72,
+                                        v_res=12, w_res=12), rgb)
+    torus.point_data["ring"] = np.ones(torus.n_points, dtype=np.uint8)
+    parts = [pv.Cylinder(center=(0, 0, 0), direction=(0, 0, 1), radius=0.3 * tube,
+                         height=2.3 * radius, resolution=12, capping=True)]
+    if pivot_to is not None:
+        for sign in (-1.0, 1.0):
+            mid = 0.5 * (radius + pivot_to) * sign
+            parts.append(pv.Cylinder(center=(0, 0, mid), direction=(0, 0, 1), radius=0.9 * tube,
+                                     height=pivot_to - radius, resolution=16, capping=True))
+            parts.append(pv.Sphere(radius=2.0 * tube, center=(0, 0, sign * pivot_to),
+                                   theta_resolution=16, phi_resolution=10))
+    for k, part in enumerate(parts):
+        part = _colored(part, rgb)
+        part.point_data["ring"] = np.zeros(part.n_points, dtype=np.uint8)
+        parts[k] = part
+    ring = torus.merge(parts, merge_points=False)
     # Built about z; turn z onto the requested axis.
     to_axis = {0: quat_from_axis_angle([0, 1, 0], np.pi / 2),
                1: quat_from_axis_angle([1, 0, 0], -np.pi / 2),
                2: np.array([1.0, 0.0, 0.0, 0.0])}[axis]
     ring.points = quat_rotate(to_axis, np.asarray(ring.points, dtype=np.float64))
     return ring.compute_normals(cell_normals=False, split_vertices=True, feature_angle=60.0,
+                                auto_orient_normals=False, consistent_normals=False)
+
+
+def axis_triad(length: float = 1.0) -> Any:
+    """Three arrows along the body's ``+X`` (red), ``+Y`` (green) and ``+Z`` (blue) axes.
+
+    Posed with an orientation, it shows where that orientation takes the three axes.
+
+    Parameters
+    ----------
+    length : float
+        Length of each arrow.
+
+    Returns
+    -------
+    pyvista.PolyData
+        Triangles with ``cell_data["rgb"]`` and ``point_data["Normals"]``.
+
+    Examples
+    --------
+    >>> t = axis_triad(0.5)
+    >>> bool(np.allclose(np.asarray(t.bounds)[1::2], 0.5, atol=1e-6))
+    True
+    """
+    pv = _setup_offscreen()
+    import matplotlib.colors as mcolors
+
+    arrows = []
+    for k, color in enumerate(AXIS_COLORS):
+        rgb = tuple(int(round(255 * c)) for c in mcolors.to_rgb(color))
+        arrows.append(_colored(pv.Arrow(start=(0, 0, 0), direction=np.eye(3)[k], scale=length,
+                                        tip_length=0.22, tip_radius=0.06, shaft_radius=0.022,
+                                        tip_resolution=16, shaft_resolution=12), rgb))
+    mesh = arrows[0].merge(arrows[1:], merge_points=False)
+    return mesh.compute_normals(cell_normals=False, split_vertices=True, feature_angle=60.0,
                                 auto_orient_normals=False, consistent_normals=False)

@@ -25,7 +25,7 @@ from ..quaternion import (
     quat_to_axis_angle,
     slerp,
 )
-from .models import AXIS_COLORS, NOSE, airplane, gimbal_ring
+from .models import AXIS_COLORS, NOSE, airplane, axis_triad, gimbal_ring
 from .scene import Scene, slider
 
 __all__ = [
@@ -177,17 +177,33 @@ class EulerScene(_RigidScene):
         cam = [(4.4, 3.2, 5.6), (0.0, -0.1, 0.0), (0.0, 1.0, 0.0)]
         # Left: the gimbal.  Ring k turns about the axis of its sequence letter.
         self.subplot(0, 0)
+        # Each ring is pinned to the ring outside it (the outermost to a fixed stand) on
+        # its own axis: the pivots show which ring carries which.
+        radii = [1.5 - 0.2 * r for r in range(3)]
         for r, (axis, _) in enumerate(self.order):
-            self.add_body(f"ring{r}", gimbal_ring(axis, radius=1.5 - 0.2 * r),
+            outer = radii[r - 1] if r else radii[0] + 0.25
+            self.add_body(f"ring{r}", gimbal_ring(axis, radius=radii[r], pivot_to=outer),
                           scalars="rgb", rgb=True, specular=0.3)
+        stand_axis = _E[self.order[0][0]]
+        stand = self._pv.PolyData()
+        for sign in (-1.0, 1.0):
+            c = sign * (radii[0] + 0.25 + 0.12) * stand_axis
+            stand = stand.merge(self._pv.Cube(center=c, x_length=0.16, y_length=0.16,
+                                              z_length=0.16).triangulate())
+        self.add_mesh("stand", stand, color="#666666", normals=False)
         self.add_body("plane", airplane(1.55), scalars="rgb", rgb=True, specular=0.3)
-        self.add_readout("title", f"Euler angles {seq!r} on a gimbal", font_size=9)
+        self.add_body("plane axes", axis_triad(0.95), scalars="rgb", rgb=True)
+        self.add_readout("title", f"Euler angles {seq!r} on a gimbal\n"
+                         "arrows: the body's x (red), y (green), z (blue)", font_size=9)
         self.add_readout("margin", "", position="lower_left", font_size=9)
-        self.plotter.camera_position = cam
+        # aimed a little higher and further out: the stand, and room for the title
+        self.plotter.camera_position = [(4.4, 3.65, 5.6), (0.0, 0.35, 0.0), (0.0, 1.0, 0.0)]
+        self.plotter.camera.zoom(0.78)
         # Right: one rotation about one axis.
         self.subplot(0, 1)
         self.add_body("target", airplane(1.55), color="#888888", opacity=0.25)
         self.add_body("quat", airplane(1.55), scalars="rgb", rgb=True, specular=0.3)
+        self.add_body("quat axes", axis_triad(0.95), scalars="rgb", rgb=True)
         arrow = self._pv.Arrow(start=(0, 0, 0), direction=(1, 0, 0), scale=1.3,
                                tip_length=0.12, tip_radius=0.04, shaft_radius=0.012)
         self.add_body("axis", arrow.triangulate(), color="#333333")
@@ -226,6 +242,7 @@ class EulerScene(_RigidScene):
             self.pose(f"ring{r}", rings[r])
         q = self.target()
         self.pose("plane", q)
+        self.pose("plane axes", q)
         self.pose("target", q)
         margin = float(gimbal_lock_margin(ang, self.seq))
         text = f"gimbal lock margin: {np.degrees(margin):.1f} deg"
@@ -238,6 +255,7 @@ class EulerScene(_RigidScene):
         axis, angle = self.axis_angle()
         qa = quat_from_axis_angle(axis, angle)
         self.pose("quat", qa)
+        self.pose("quat axes", qa)
         # The arrow is built along +X; turn +X onto the axis with the same sliders.
         self.pose("axis", euler_to_quat(np.radians([self.widgets["az"].value,
                                                     self.widgets["el"].value, 0.0]), "YZX"))
