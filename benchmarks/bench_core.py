@@ -1,9 +1,16 @@
-"""Rotation core: vrmath against scipy and numpy-quaternion, in one run, on 1e6 elements.
+"""Rotation core: vrmath against scipy, numpy-quaternion and the memory roofline, in one run.
 
-Prints the best of several repeats for each operation and the ratio peer / vrmath
-(above 1: vrmath is faster), and checks the targets of issue 2:
-faster than scipy on every row; at least as fast as numpy-quaternion on slerp, Euler
-and matrix conversion; within 1.5x of numpy-quaternion on multiply and rotate.
+Prints the best of several repeats for each operation on 1e6 elements and the ratios
+peer / vrmath (above 1: vrmath is faster), and checks the targets of issue 12: faster
+than scipy on every row and at least as fast as numpy-quaternion on every row; multiply
+and rotate within 1.5x of the **memory roofline**.
+
+The roofline of an operation is the time of a numpy operation that moves the same bytes
+(``np.add`` of two flat float64 arrays into a new one, with a third of the bytes
+written, like most rows here), measured in the same run: no loop over these arrays can
+be much faster than reading and writing them once.  ``roof/vm`` is that time over
+vrmath's (1 would be at the roofline).  vrmath's kernels split large inputs over the
+numba threads (both cores here; ``NUMBA_NUM_THREADS=1`` for one); the peers use one.
 
     python benchmarks/bench_core.py            # 1,000,000 elements
     python benchmarks/bench_core.py --quick    # 10,000 elements, a smoke run
@@ -11,6 +18,7 @@ and matrix conversion; within 1.5x of numpy-quaternion on multiply and rotate.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import time
@@ -29,6 +37,20 @@ def best_ms(fn: Callable[[], object], repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - t0)
     return 1e3 * min(times)
+
+
+def roofline_ms(nbytes: int, repeats: int) -> float:
+    """Best time of ``np.add(a, b)`` on flat float64 arrays moving ``nbytes`` in all (two
+    thirds read, one third written into a new array, as an operation allocating its
+    result does)."""
+    m = max(1, nbytes // 24)
+    a, b = np.ones(m), np.ones(m)
+    return best_ms(lambda: np.add(a, b), repeats)
+
+
+def _threads() -> int:
+    import numba
+    return numba.get_num_threads()
 
 
 def main() -> int:
@@ -67,31 +89,38 @@ def main() -> int:
         return rq * Rotation.from_rotvec(rel * t[:, None])
 
     rows = [
-        # name, vrmath, scipy, numpy-quaternion, npq target ratio (peer/vrmath >= target)
-        ("multiply", lambda: vm.quat_multiply(q, p), lambda: rq * rp, lambda: nq * np_, 1 / 1.5),
+        # name, vrmath, scipy, numpy-quaternion, bytes read + written per element,
+        # roofline target (roof/vm >= target) or None
+        ("multiply", lambda: vm.quat_multiply(q, p), lambda: rq * rp, lambda: nq * np_,
+         32 + 32 + 32, 1 / 1.5),
         ("rotate vectors", lambda: vm.quat_rotate(q, v), lambda: rq.apply(v),
-         lambda: npq.as_vector_part(nq * nv * nq.conjugate()), 1 / 1.5),
+         lambda: npq.as_vector_part(nq * nv * nq.conjugate()), 32 + 24 + 24, 1 / 1.5),
         ("slerp", lambda: vm.slerp(q, p, t), scipy_slerp,
-         lambda: np.slerp_vectorized(nq, np_, t), 1.0),  # ufunc registered by npq
+         lambda: np.slerp_vectorized(nq, np_, t), 32 + 32 + 8 + 32, None),  # npq's ufunc
         ("Euler ZXY -> quat", lambda: vm.euler_to_quat(ang, "ZXY"),
-         lambda: Rotation.from_euler("ZXY", ang), npq_euler_zxy, 1.0),
+         lambda: Rotation.from_euler("ZXY", ang), npq_euler_zxy, 24 + 32, None),
         ("quat -> matrix", lambda: vm.quat_to_matrix(q), lambda: rq.as_matrix(),
-         lambda: npq.as_rotation_matrix(nq), 1.0),
+         lambda: npq.as_rotation_matrix(nq), 32 + 72, None),
     ]
 
-    print(f"rotation core, {n:,} elements, best of {repeats} (ms); ratio = peer / vrmath")
-    head = f"{'operation':<20}{'vrmath':>9}{'scipy':>9}{'npq':>9}{'scipy/vm':>10}{'npq/vm':>9}  target"
+    print(f"rotation core, {n:,} elements, best of {repeats} (ms); ratio = other / vrmath")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; vrmath on "
+          f"{_threads()} thread(s), the peers on one")
+    head = (f"{'operation':<20}{'vrmath':>9}{'scipy':>9}{'npq':>9}{'roof':>8}"
+            f"{'scipy/vm':>10}{'npq/vm':>8}{'roof/vm':>9}  targets")
     print(head)
-    print("-" * len(head) + "-" * 18)
+    print("-" * len(head) + "-" * 30)
     ok = True
-    for name, f_vm, f_sp, f_nq, target in rows:
+    for name, f_vm, f_sp, f_nq, nbytes, roof_target in rows:
         t_vm, t_sp, t_nq = best_ms(f_vm, repeats), best_ms(f_sp, repeats), best_ms(f_nq, repeats)
-        r_sp, r_nq = t_sp / t_vm, t_nq / t_vm
-        met = r_sp > 1.0 and r_nq >= target
+        t_roof = roofline_ms(n * nbytes, repeats)
+        r_sp, r_nq, r_roof = t_sp / t_vm, t_nq / t_vm, t_roof / t_vm
+        met = r_sp > 1.0 and r_nq >= 1.0 and (roof_target is None or r_roof >= roof_target)
         ok &= met
-        want = f"scipy/vm > 1, npq/vm >= {target:.2f}"
-        print(f"{name:<20}{t_vm:9.2f}{t_sp:9.2f}{t_nq:9.2f}{r_sp:10.1f}{r_nq:9.2f}  "
-              f"{want}: {'met' if met else 'NOT MET'}")
+        want = "scipy/vm > 1, npq/vm >= 1" + (
+            f", roof/vm >= {roof_target:.2f}" if roof_target else "")
+        print(f"{name:<20}{t_vm:9.2f}{t_sp:9.2f}{t_nq:9.2f}{t_roof:8.2f}{r_sp:10.1f}{r_nq:8.2f}"
+              f"{r_roof:9.2f}  {want}: {'met' if met else 'NOT MET'}")
 
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", "import vrmath"], check=True)
@@ -99,7 +128,10 @@ def main() -> int:
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", "pass"], check=True)
     t_bare = time.perf_counter() - t0
-    print(f"\nimport vrmath: {t_import - t_bare:.2f} s over a bare interpreter (target < 1 s)")
+    t_imp = t_import - t_bare
+    ok &= t_imp < 0.5
+    print(f"\nimport vrmath: {t_imp:.2f} s over a bare interpreter (target < 0.5 s): "
+          f"{'met' if t_imp < 0.5 else 'NOT MET'}")
     if args.quick:
         print("(quick run: too small for the targets to mean anything)")
     else:

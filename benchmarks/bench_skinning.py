@@ -16,8 +16,14 @@ and blend shapes on the ICT head (26,719 vertices, 10 targets) if the shared dat
 (else on the procedural face, said so in the output).  Every call is checked against
 the peer or against the formula once before it is timed.
 
-Targets (issue 4): LBS at least as fast as libigl everywhere; DQS at 100k vertices and
-30 bones under 25 ms a frame; blend shapes under 2 ms a frame.
+Targets (issues 4 and 12): LBS at least as fast as libigl everywhere; LBS at 100k
+vertices within 1.5x of the **memory roofline**, the time of a numpy operation moving
+the same bytes (``np.add`` of flat float64 arrays, a third of the bytes written, measured
+in the same run); DQS, bound by arithmetic rather than memory, printed beside its
+roofline and its operation count (:data:`DQS_FLOPS`), and at 100k vertices and 30 bones
+faster than the 9 ms of the two-step version it replaced; blend shapes under 2 ms a frame.
+vrmath's kernels split large meshes over the numba threads (both cores here); libigl's
+product runs on one.
 
 ``--quick`` runs small sizes and few repeats (a smoke run that keeps this script working).
 """
@@ -29,8 +35,9 @@ import sys
 import time
 from pathlib import Path
 
-# vrmath's kernels run on one core; so does the peer's BLAS product here, or the two
-# cores of this machine (shared with other work) would make its times a lottery.
+# The peer's BLAS product runs on one core, or the two cores of this machine (shared with
+# other work) would make its times a lottery; vrmath's kernels use numba's threads
+# (NUMBA_NUM_THREADS), which these variables do not limit.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
@@ -38,6 +45,36 @@ import numpy as np  # noqa: E402
 
 from vrmath.morphing import blend_shape_deltas, blend_shapes  # noqa: E402
 from vrmath.skinning import Skin, dual_quaternion_skinning, linear_blend_skinning  # noqa: E402
+
+
+#: Floating-point operations per vertex of DQS with 4 influences, as the kernel does them
+#: (an FMA counts 2): per influence the hemisphere dot (7), the weighted sum of 8
+#: numbers (16) and the weight total (1), so 96; then |real| and 1/|real| (9), scaling
+#: 8 numbers (8), real . dual (7) and removing it (8), the translation 2 dual real*
+#: (3 components of a product, 21, and 3 doublings), the rotation v + w t + u x t
+#: (6 + 3 + 3 for t, 15 + 3 for the rest) and adding the translation (3): 185.
+DQS_FLOPS = 96 + 9 + 8 + 7 + 8 + 24 + 30 + 3
+
+
+def bytes_per_vertex(skin, n_bones):
+    """Bytes a skinning pass must read and write per vertex: the rest position, the
+    weights as the :class:`Skin` laid them out, and the skinned position."""
+    if skin._PT is not None:                       # bone by bone: a (B, V) weight table
+        return 24 + 8 * n_bones + 24
+    return 24 + 16 * skin._idx.shape[1] + 24       # per vertex: K indices and K weights
+
+
+def roofline(nbytes, repeat):
+    """Best time in ms of ``np.add`` on flat float64 arrays moving ``nbytes`` in all."""
+    m = max(1, int(nbytes) // 24)
+    a, b = np.ones(m), np.ones(m)
+    np.add(a, b)
+    best = np.inf
+    for _ in range(max(repeat, 5) * 4):
+        t0 = time.perf_counter()
+        np.add(a, b)
+        best = min(best, time.perf_counter() - t0)
+    return 1e3 * best
 
 
 def per_frame(fn, frames, repeat):
@@ -103,18 +140,23 @@ def bench_skinning(sizes, bones, repeat, n_frames):
             t_call = per_frame(lambda i: linear_blend_skinning(V, (idx, w), frames[i]),
                                range(n_frames), repeat)
             t_dqs = per_frame(lambda i: sparse.dqs(frames[i]), range(n_frames), repeat)
-            rows.append((nv, nb, t_igl, t_sparse, t_dense, t_dqs, t_call))
-    print("ms per frame, 4 influences per vertex, one core.  libigl: M = lbs_matrix(V, W) once,")
-    print("then M @ T per frame.  vrmath: skin = Skin(V, weights) once, then skin.lbs(T) per")
-    print("frame, with sparse (indices, weights) and with the dense (V, B) weights libigl gets;")
-    print("'best' is the faster of the two.  'LBS call' is linear_blend_skinning(V, weights, T),")
-    print("which checks and lays out V and the weights again on every call.")
+            roof = roofline(nv * bytes_per_vertex(sparse, nb), repeat)
+            rows.append((nv, nb, t_igl, t_sparse, t_dense, t_dqs, t_call, roof))
+    print(f"ms per frame, 4 influences per vertex; load average {os.getloadavg()[0]:.2f} on "
+          f"{os.cpu_count()} cores.  libigl: M = lbs_matrix(V, W) once,")
+    print("then M @ T per frame (one thread).  vrmath: skin = Skin(V, weights) once, then")
+    print("skin.lbs(T) per frame, with sparse (indices, weights) and with the dense (V, B) weights")
+    print("libigl gets; 'best' is the faster of the two.  'LBS call' is linear_blend_skinning(V,")
+    print("weights, T), which checks and lays out V and the weights again on every call.  'roof'")
+    print("is a numpy operation moving the bytes of the sparse skin (see bytes_per_vertex).")
     print(f"{'vertices':>9} {'bones':>5} | {'libigl LBS':>10} {'LBS sparse':>10} {'LBS dense':>10} "
-          f"{'LBS call':>9} {'DQS':>8} | {'igl/best':>8} {'igl/sparse':>10} {'igl/call':>8} "
-          f"{'igl/DQS':>7}")
-    for nv, nb, a, b, c, d, e in rows:
-        print(f"{nv:>9} {nb:>5} | {a:10.3f} {b:10.3f} {c:10.3f} {e:9.3f} {d:8.3f} | "
-              f"{a / min(b, c):8.2f} {a / b:10.2f} {a / e:8.2f} {a / d:7.2f}")
+          f"{'LBS call':>9} {'DQS':>8} {'roof':>7} | {'igl/best':>8} {'igl/sparse':>10} "
+          f"{'igl/call':>8} {'roof/LBS':>8} {'roof/DQS':>8} {'DQS GFLOP/s':>11}")
+    for nv, nb, a, b, c, d, e, r in rows:
+        print(f"{nv:>9} {nb:>5} | {a:10.3f} {b:10.3f} {c:10.3f} {e:9.3f} {d:8.3f} {r:7.3f} | "
+              f"{a / min(b, c):8.2f} {a / b:10.2f} {a / e:8.2f} {r / b:8.2f} {r / d:8.2f} "
+              f"{nv * DQS_FLOPS / d * 1e-6:11.2f}")
+    print(f"DQS: {DQS_FLOPS} floating-point operations per vertex (DQS_FLOPS)")
     return rows
 
 
@@ -164,12 +206,18 @@ def main(argv=None) -> int:
         return 0
     rows = bench_skinning([10_000, 100_000], [2, 30], repeat=5, n_frames=10)
     t_bs = bench_blend_shapes(repeat=5, quick=False)
-    lbs_ok = all(min(b, c) <= a for _, _, a, b, c, _, _ in rows)
-    dqs = [d for nv, nb, _, _, _, d, _ in rows if nv == 100_000 and nb == 30][0]
+    lbs_ok = all(min(b, c) <= a for _, _, a, b, c, _, _, _ in rows)
+    roof_ok = all(r / b >= 1 / 1.5 for nv, _, _, b, _, _, _, r in rows if nv == 100_000)
+    big = [row for row in rows if row[0] == 100_000 and row[1] == 30][0]
+    dqs, roof_dqs = big[5], big[7]
     print("\ntargets:")
-    print(f"  LBS (Skin) at least as fast as libigl everywhere: {'yes' if lbs_ok else 'NO'}")
-    print(f"  DQS 100k vertices / 30 bones < 25 ms:      {dqs:.2f} ms {'yes' if dqs < 25 else 'NO'}")
-    print(f"  blend shapes < 2 ms a frame:               {t_bs:.3f} ms {'yes' if t_bs < 2 else 'NO'}")
+    print(f"  LBS (Skin) at least as fast as libigl everywhere:   {'yes' if lbs_ok else 'NO'}")
+    print(f"  LBS sparse at 100k within 1.5x of the roofline:     {'yes' if roof_ok else 'NO'} "
+          f"(roof/LBS {', '.join(f'{r[7] / r[3]:.2f}' for r in rows if r[0] == 100_000)})")
+    print(f"  DQS 100k vertices / 30 bones < 9 ms (was 9 ms):     {dqs:.2f} ms "
+          f"{'yes' if dqs < 9 else 'NO'}; roofline {roof_dqs:.2f} ms, {DQS_FLOPS} flop/vertex")
+    print(f"  blend shapes < 2 ms a frame:                        {t_bs:.3f} ms "
+          f"{'yes' if t_bs < 2 else 'NO'}")
     return 0
 
 

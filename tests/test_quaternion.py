@@ -353,3 +353,126 @@ def test_quaternion_class_wraps_the_functions():
     assert_allclose(q.rotate([1, 0, 0]), vm.quat_rotate(q.wxyz, [1, 0, 0]))
     assert_allclose(np.asarray(q), q.wxyz)
     assert_allclose((2 * q).wxyz, 2 * q.wxyz)
+
+
+# ---------------------------------------------------------------------------------------
+# the kernel layer: compiled (one thread and parallel) and plain Python agree
+# ---------------------------------------------------------------------------------------
+def _kernel_cases():
+    """(name, kernel, arguments, indices of the output arguments) on inputs large enough
+    for the parallel variant to split them into several chunks."""
+    from vrmath import _kernels as Kn
+    from vrmath import skinning as S
+
+    rng = np.random.default_rng(7)
+    n = 3 * 4096 + 1234   # several chunks (chunks() makes one per 4096 rows)
+    q = vm.quat_normalize(rng.normal(size=(n, 4)))
+    p = vm.quat_normalize(rng.normal(size=(n, 4)))
+    v = rng.normal(size=(n, 3))
+    t = rng.uniform(-0.5, 1.5, n)
+    R = np.ascontiguousarray(vm.quat_to_matrix(p))
+    nv, nb, k = n, 6, 4
+    idx = rng.integers(0, nb, (nv, k))
+    w = rng.random((nv, k))
+    w /= w.sum(1, keepdims=True)
+    T = np.tile(np.eye(4), (nb, 1, 1))
+    T[:, :3, :3] = vm.quat_to_matrix(vm.quat_normalize(rng.normal(size=(nb, 4))))
+    T[:, :3, 3] = rng.normal(size=(nb, 3))
+    Q = S.rigid_bone_dual_quaternions(T)
+    WT = np.zeros((2, nv))
+    WT[0] = w[:, 0]
+    WT[1] = 1.0 - w[:, 0]
+    dual = 0.5 * vm.quat_multiply(np.c_[np.zeros(n), v], q)
+    e3 = lambda: np.empty((n, 3))  # noqa: E731
+    e4 = lambda: np.empty((n, 4))  # noqa: E731
+    return [
+        ("multiply", Kn.multiply, (q, p, e4()), (2,)),
+        ("rotate", Kn.rotate, (q, v, e3()), (2,)),
+        ("to_matrix", Kn.to_matrix, (q, np.empty((n, 3, 3))), (1,)),
+        ("from_matrix", Kn.from_matrix, (R, e4()), (1,)),
+        ("slerp", Kn.slerp, (q, p, t, True, e4()), (4,)),
+        ("euler_to_quat", Kn.euler_to_quat, (v, 2, 0, 1, True, e4()), (5,)),
+        ("quat_to_euler", Kn.quat_to_euler, (q, 1, 0, 1, False, 1e-6, e3(),
+                                             np.zeros(n, bool)), (6, 7)),
+        ("dq_transform", Kn.dq_transform, (q, dual, v, e3()), (3,)),
+        ("lbs by bone", S._lbs_by_bone_kernel, (np.ascontiguousarray(v.T), WT, T[:2], e3()), (3,)),
+        ("lbs", S._lbs_kernel, (v, v, idx, w, T, 1e-6, True, e3(), e3()), (7, 8)),
+        ("dqs", S._dq_blend_kernel, (v, v, idx, w, Q, 1e-6, True, e3(), e3()), (7, 8)),
+    ]
+
+
+@pytest.mark.parametrize("case", _kernel_cases(), ids=lambda c: c[0])
+def test_kernel_compiled_serial_parallel_and_python_agree(case):
+    # the compiled loops are the Python on the page, and a chunk boundary changes nothing
+    _, kern, args, outs = case
+    results = []
+    for run in (kern.variant(False), kern.variant(True), kern.py_func):
+        a = [x.copy() if i in outs else x for i, x in enumerate(args)]
+        assert run(*a) == 0
+        results.append([a[i] for i in outs])
+    for got in results[1:]:
+        for x, y in zip(results[0], got):
+            assert_allclose(x, y, rtol=1e-12, atol=1e-12)
+    # the parallel variant is the same code: bit for bit the same rows
+    for x, y in zip(results[0], results[1]):
+        assert np.array_equal(x, y)
+
+
+def test_kernel_status_codes_say_what_is_wrong():
+    from vrmath import _kernels as Kn
+
+    q = np.array([[1.0, 0, 0, 0], [2.0, 0, 0, 0]])
+    out = np.empty((2, 3))
+    for run in (Kn.rotate.variant(False), Kn.rotate.py_func):
+        assert run(q, np.ones((2, 3)), out) == Kn.NOT_UNIT
+        assert run(np.array([[np.nan, 0, 0, 0]]), np.ones((1, 3)), out) == Kn.NONFINITE
+        assert run(q[:1], np.array([[1e308, 1e308, 0]]), out) == Kn.OK
+    big = np.full((1, 4), 1e200)
+    for run in (Kn.multiply.variant(False), Kn.multiply.py_func):
+        with np.errstate(over="ignore", invalid="ignore"):   # Python's numpy scalars warn
+            assert run(big, big, np.empty((1, 4))) == Kn.NONFINITE   # overflow in the product
+    with pytest.raises(ValueError, match="result is not finite"):
+        vm.quat_multiply(big, big)
+    # the skinning kernels use the same vocabulary
+    flags = [Kn.OK, Kn.NONFINITE, Kn.NOT_UNIT, Kn.ANTIPODAL, Kn.NEGATIVE_WEIGHT,
+             Kn.BAD_WEIGHT_SUM, Kn.BAD_INDEX, Kn.ZERO_BLEND]
+    assert len(set(flags)) == len(flags) and all(f & (f - 1) == 0 for f in flags)
+
+
+def test_numba_disable_jit_runs_every_kernel_as_python():
+    # NUMBA_DISABLE_JIT=1 runs the same code as Python, with the same results
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np, vrmath as vm\n"
+        "from vrmath import skinning as S, dualquat as D\n"
+        "rng = np.random.default_rng(3)\n"
+        "q = vm.quat_normalize(rng.normal(size=(50, 4))); p = vm.quat_normalize(rng.normal(size=(50, 4)))\n"
+        "v = rng.normal(size=(50, 3))\n"
+        "T = np.tile(np.eye(4), (3, 1, 1)); T[:, :3, :3] = vm.quat_to_matrix(q[:3]); T[:, :3, 3] = v[:3]\n"
+        "W = rng.random((50, 3)); W /= W.sum(1, keepdims=True)\n"
+        "res = [vm.quat_multiply(q, p), vm.quat_rotate(q, v), vm.quat_to_matrix(q),\n"
+        "       vm.quat_from_matrix(vm.quat_to_matrix(q)), vm.slerp(q, p, 0.3),\n"
+        "       vm.euler_to_quat(v, 'ZXY'), vm.quat_to_euler(q, 'yxz'),\n"
+        "       D.dq_transform_points(D.dq_from_rt(q, v), v),\n"
+        "       S.linear_blend_skinning(v, W, T), S.dual_quaternion_skinning(v, W, T),\n"
+        "       S.Skin(v, W).lbs(T)]\n"
+        "assert ('numba' in sys.modules) == (sys.argv[1] == 'jit'), sys.argv\n"
+        "np.save(sys.argv[2], np.concatenate([r.ravel() for r in res]))\n"
+    )
+    import tempfile
+    with tempfile.TemporaryDirectory() as d:
+        outs = []
+        for mode in ("jit", "python"):
+            env = dict(os.environ)
+            env.pop("NUMBA_DISABLE_JIT", None)
+            if mode == "python":
+                env["NUMBA_DISABLE_JIT"] = "1"
+            f = os.path.join(d, f"{mode}.npy")
+            r = subprocess.run([sys.executable, "-c", code, mode, f], env=env,
+                               capture_output=True, text=True, timeout=600)
+            assert r.returncode == 0, r.stderr
+            outs.append(np.load(f))
+    assert_allclose(outs[0], outs[1], rtol=1e-12, atol=1e-12)

@@ -19,7 +19,9 @@ Kernels whose rows are independent take ``parallel=True``: for large inputs they
 their rows in contiguous chunks on every core numba is allowed to use
 (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``; ``VRMATH_PARALLEL=0`` switches it off).
 Each row is computed by the same code whichever chunk it lands in, so the result does
-not depend on the number of threads.
+not depend on the number of threads.  numba picks its threading layer itself (tbb, omp,
+or its own workqueue); where the cores are busy with other work, a parallel call waits
+for them, and ``VRMATH_PARALLEL=0`` keeps every kernel on the calling thread.
 
 Kernels cannot raise (nopython code), so they return a **status**: a bit set of the
 codes below, OR-ed over rows and chunks; the caller turns it into a ``ValueError``
@@ -56,19 +58,22 @@ ZERO_BLEND = 64       #: a blended dual quaternion with zero real part
 #: ``|n^2 - 1|`` accepted for ``|n - 1| <= 1e-6`` (vrmath._validate.UNIT_TOL)
 UNIT_TOL2 = 2e-6
 
-#: Rows below which a parallel kernel stays on one thread (waking threads costs ~10 us).
-PARALLEL_MIN_ROWS = 1 << 15
+#: Elements of the first argument below which a parallel kernel stays on one thread:
+#: waking the other threads costs tens of microseconds, and far more when the cores are
+#: busy with other work, so only calls that take milliseconds are split.
+PARALLEL_MIN_SIZE = 1 << 18
 
-_DEVICES: dict[str, Callable[..., Any]] = {}
+_JIT_DEVICES: dict[Callable[..., Any], Any] = {}  # device function -> its numba function
 
 
 def device(fn: Callable[..., Any]) -> Callable[..., Any]:
     """Mark a scalar formula that kernels call: inlined into them when they compile.
 
     The function itself is returned unchanged, so it is also plain Python that tests and
-    ``NUMBA_DISABLE_JIT=1`` runs call directly.
+    ``NUMBA_DISABLE_JIT=1`` runs call directly.  Device functions may live in any
+    module and call each other.
     """
-    _DEVICES[fn.__name__] = fn
+    fn._vrmath_device = True  # type: ignore[attr-defined]
     return fn
 
 
@@ -85,21 +90,25 @@ def kernel(fn: Callable[..., Any] | None = None, *, contract: bool = False,
     multiply-add (one rounding instead of two, never reordered sums): for streaming loops
     where that is the speed.  ``@kernel(parallel=True)`` is for kernels that split their
     rows into ``prange`` chunks (see :func:`chunk`): calls whose first argument has at
-    least :data:`PARALLEL_MIN_ROWS` elements run on every numba thread.
+    least :data:`PARALLEL_MIN_SIZE` elements run on every numba thread.
     """
     if fn is None:
         return functools.partial(kernel, contract=contract, parallel=parallel)
     compiled: dict[bool, Callable[..., Any]] = {}
 
-    @functools.wraps(fn)
-    def wrapper(*args: Any) -> Any:
-        par = parallel and args[0].size >= PARALLEL_MIN_ROWS and _parallel_ok()
+    def variant(par: bool) -> Callable[..., Any]:
+        """The compiled serial (``False``) or parallel (``True``) kernel."""
         f = compiled.get(par)
         if f is None:
-            f = compiled[par] = _compile(fn, contract, par)
-        return f(*args)
+            f = compiled[par] = _compile(fn, contract, par and parallel)
+        return f
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any) -> Any:
+        return variant(parallel and args[0].size >= PARALLEL_MIN_SIZE and _parallel_ok())(*args)
 
     wrapper.py_func = fn  # type: ignore[attr-defined]
+    wrapper.variant = variant  # type: ignore[attr-defined]
     return wrapper
 
 
@@ -118,17 +127,29 @@ def _parallel_ok() -> bool:
     return os.environ.get("VRMATH_PARALLEL", "1") != "0" and not _jit_off()
 
 
-@functools.lru_cache(maxsize=1)
-def _jit_namespace() -> dict[str, Any]:
-    """What a kernel's globals are replaced by when it compiles: every device function
-    as an inlined numba function, and numba's ``prange`` and thread count."""
+def _jit_globals(module_globals: dict[str, Any]) -> dict[str, Any]:
+    """A module's globals as a kernel sees them when it compiles: every device function
+    an inlined numba function, and ``prange`` numba's."""
     import numba
 
-    g = dict(globals())
-    for name, f in _DEVICES.items():
-        g[name] = numba.njit(inline="always", error_model="numpy")(_rebind(f, g))
-    g["prange"] = numba.prange
-    return {name: g[name] for name in [*_DEVICES, "prange"]}
+    g = dict(module_globals)
+    for name, value in module_globals.items():
+        if value is prange:
+            g[name] = numba.prange
+        elif getattr(value, "_vrmath_device", False):
+            g[name] = _jit_device(value)
+    return g
+
+
+def _jit_device(fn: Callable[..., Any]) -> Any:
+    d = _JIT_DEVICES.get(fn)
+    if d is None:
+        import numba
+
+        g: dict[str, Any] = {}  # filled after registering: devices may call each other
+        d = _JIT_DEVICES[fn] = numba.njit(inline="always", error_model="numpy")(_rebind(fn, g))
+        g.update(_jit_globals(fn.__globals__))
+    return d
 
 
 def _rebind(fn: Callable[..., Any], g: dict[str, Any], suffix: str = "") -> Any:
@@ -145,12 +166,7 @@ def _compile(fn: Callable[..., Any], contract: bool = False,
         return fn
     import numba
 
-    here = _jit_namespace()
-    g = dict(fn.__globals__)
-    for name, value in fn.__globals__.items():
-        if callable(value) and getattr(value, "__name__", None) in here \
-                and value is globals().get(value.__name__):
-            g[name] = here[value.__name__]
+    g = _jit_globals(fn.__globals__)
     # the parallel variant is cached under its own name (numba's cache is per function)
     f = _rebind(fn, g, ".parallel" if parallel else "")
     flags: dict[str, Any] = {"fastmath": {"contract"}} if contract else {}
@@ -270,10 +286,14 @@ def unit_status(n2):
 
 
 @device
-def finite_probe(s):
-    """0.0 for a finite ``s``, NaN otherwise: summed over rows, one add per row says
-    whether any result was NaN or infinite."""
-    return s - s
+def finite_probe(v):
+    """0.0 if every entry of the tuple ``v`` is finite, NaN otherwise (``x - x``): summed
+    over rows, a few adds per row say whether any result was NaN or infinite.  Each
+    entry on its own, so that large finite results (1e308 + 1e308) do not count."""
+    s = 0.0
+    for x in v:
+        s += x - x
+    return s
 
 
 @device
@@ -432,7 +452,7 @@ def multiply(q, p, out):
         for i in range(start, stop):
             r = qmul(row4(q, i), row4(p, i))
             put4(out, i, r)
-            acc += finite_probe(r[0] + r[1] + r[2] + r[3])
+            acc += finite_probe(r)
         status[c] = probe_status(acc)
     return merge(status)
 
@@ -455,7 +475,7 @@ def rotate(q, v, out):
                 break
             r = qrot(qi, row3(v, i), 1.0 / n2)
             put3(out, i, r)
-            acc += finite_probe(r[0] + r[1] + r[2])
+            acc += finite_probe(r)
         status[c] |= probe_status(acc)
     return merge(status)
 

@@ -70,8 +70,10 @@ def broadcast_leading(arrays: list[np.ndarray], names: list[str],
 
     ``trailing[i]`` is the number of trailing (per-element) axes of ``arrays[i]``:
     1 for quaternions and vectors, 2 for matrices, 0 for scalars such as angles.
-    Returns the broadcast leading shape and C-contiguous arrays of shape
-    ``(n, *trailing_shape)`` (views when no copy is needed).
+    Returns the broadcast leading shape and arrays of shape ``(n, *trailing_shape)``:
+    views, not copies (a broadcast argument keeps its zero strides, so one quaternion
+    applied to a million vectors is not copied a million times; the kernels read any
+    strides), unless the leading dimensions cannot be flattened without one.
     """
     leads = [a.shape[: a.ndim - k] for a, k in zip(arrays, trailing)]
     try:
@@ -82,8 +84,7 @@ def broadcast_leading(arrays: list[np.ndarray], names: list[str],
     out = []
     for a, k in zip(arrays, trailing):
         tail = a.shape[a.ndim - k:]
-        b = np.broadcast_to(a, lead + tail).reshape((-1,) + tail)
-        out.append(np.ascontiguousarray(b))
+        out.append(np.broadcast_to(a, lead + tail).reshape((-1,) + tail))
     return lead, out
 
 

@@ -27,14 +27,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_float_array, check_finite, check_unit
+from . import _kernels as K
+from ._validate import as_float_array, broadcast_leading, check_finite, check_unit
 from .quaternion import (
     check_rotation_matrix,
     quat_conjugate,
     quat_from_matrix,
     quat_identity,
     quat_multiply,
-    quat_rotate,
     quat_to_matrix,
 )
 
@@ -257,7 +257,7 @@ def dq_transform_points(dq: ArrayLike, points: ArrayLike) -> FloatArray:
     """Apply unit dual quaternions to points: ``p' = q_r p q_r* + t``.
 
     Equivalent to the sandwich ``q (1 + eps p) q-bar`` (with the combined conjugate),
-    computed through :func:`dq_to_rt` and :func:`vrmath.quat_rotate`.
+    computed in one pass by the kernel layer (:func:`vrmath._kernels.dq_point`).
 
     Parameters
     ----------
@@ -284,11 +284,11 @@ def dq_transform_points(dq: ArrayLike, points: ArrayLike) -> FloatArray:
 
 def _move(real: FloatArray, dual: FloatArray, p: FloatArray) -> FloatArray:
     """``real p real* + t`` with ``(0, t) = 2 dual real*``, for parts already known to form
-    unit dual quaternions (dual-quaternion skinning makes them so itself)."""
-    t = 2.0 * quat_multiply(dual, quat_conjugate(real))[..., 1:]
-    out = quat_rotate(real, p)
-    out += t
-    return out
+    unit dual quaternions (:func:`vrmath._kernels.dq_point`, one pass)."""
+    lead, (r, d, pr) = broadcast_leading([real, dual, p], ["dq", "dq", "points"], [1, 1, 1])
+    out = np.empty(pr.shape)
+    K.dq_transform(r, d, pr, out)
+    return out.reshape(lead + (3,))
 
 
 def dq_from_matrix(M: ArrayLike, *, name: str = "M") -> FloatArray:

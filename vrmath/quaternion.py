@@ -107,7 +107,7 @@ def quat_multiply(q: ArrayLike, p: ArrayLike) -> FloatArray:
     """
     qa, pa = _quat(q, "q"), _quat(p, "p")
     lead, (qr, pr) = broadcast_leading([qa, pa], ["q", "p"], [1, 1])
-    out = np.empty_like(qr)
+    out = np.empty(qr.shape)
     _raise_status(K.multiply(qr, pr, out), [qa, pa], ["q", "p"])
     return out.reshape(lead + (4,))
 
@@ -417,7 +417,7 @@ def quat_rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
     qa = _quat(q, "q")
     va = as_float_array(v, "v", last=3)
     lead, (qr, vr) = broadcast_leading([qa, va], ["q", "v"], [1, 1])
-    out = np.empty_like(vr)
+    out = np.empty(vr.shape)
     _raise_status(K.rotate(qr, vr, out), [qa, va], ["q", "v"], units=(0,))
     return out.reshape(lead + (3,))
 
@@ -543,7 +543,7 @@ def slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike, *, shortest: bool = True) 
     array([0.707107, 0.      , 0.707107, 0.      ])
     """
     lead, (a, b, tt), orig = _interp_args(q0, q1, t)
-    out = np.empty_like(a)
+    out = np.empty(a.shape)
     _raise_status(K.slerp(a, b, tt, bool(shortest), out), orig, ["q0", "q1", "t"],
                   units=(0, 1))
     return out.reshape(lead + (4,))

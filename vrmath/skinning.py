@@ -38,10 +38,12 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._kernels import kernel
+from ._kernels import (BAD_INDEX, BAD_WEIGHT_SUM, NEGATIVE_WEIGHT, NONFINITE, OK, ZERO_BLEND,
+                       affine_point, affine_rows, chunk, chunks, cofactor_apply, device, dot4,
+                       dq_point, kernel, merge, prange, put3, qrot, row3, unit3)
 from ._validate import as_float_array, check_finite, check_unit
-from .dualquat import _dq, _move, dq_from_rt
-from .quaternion import quat_from_matrix, quat_identity, quat_rotate, quat_to_matrix
+from .dualquat import _dq, dq_from_rt
+from .quaternion import quat_from_matrix, quat_identity, quat_to_matrix
 
 __all__ = [
     "SparseWeights",
@@ -50,6 +52,10 @@ __all__ = [
     "dual_quaternion_skinning",
     "validate_weights",
     "forward_kinematics",
+    "compose_hierarchy",
+    "SkinningMethod",
+    "SKINNING_METHODS",
+    "skinning_method",
     "bind_pose",
     "skinning_transforms",
     "rigid_bone_dual_quaternions",
@@ -70,8 +76,6 @@ WEIGHT_SUM_TOL = 1e-6
 #: than :data:`vrmath._validate.ORTHO_TOL` because glTF stores matrices in float32.
 RIGID_TOL = 1e-5
 
-# return codes of the kernels below
-_OK, _NEGATIVE, _BAD_SUM, _BAD_INDEX, _NONFINITE, _ZERO_BLEND = 0, 1, 2, 3, 4, 5
 _NO_NORMALS = np.empty((0, 3))
 
 
@@ -330,9 +334,49 @@ def forward_kinematics(parents: ArrayLike, rotations: ArrayLike,
     L[..., :3, :3] = quat_to_matrix(q)
     L[..., :3, 3] = t
     L[..., 3, 3] = 1.0
-    G = np.empty_like(L)
+    return compose_hierarchy(par, L)
+
+
+def compose_hierarchy(parents: ArrayLike, local: ArrayLike) -> FloatArray:
+    """World matrices of a hierarchy from local ones: ``G_i = G_parent(i) L_i``.
+
+    The one walk over a bone (or scene-node) tree in vrmath: :func:`forward_kinematics`
+    and the glTF scene evaluation both call it.  Parents are composed before their
+    children whatever the order of the nodes.
+
+    Parameters
+    ----------
+    parents : array_like of int, shape (B,)
+        Parent index of every node, ``-1`` for roots; any order, no cycles.
+    local : array_like, shape (..., B, 4, 4)
+        Node-to-parent matrices ``L_i``; leading dimensions (e.g. frames) are kept.
+
+    Returns
+    -------
+    ndarray, shape (..., B, 4, 4)
+        Node-to-world matrices ``G_i`` (``G_i = L_i`` for a root).
+
+    Raises
+    ------
+    ValueError
+        For a parent index out of range, a node that is its own parent, or a cycle.
+
+    Examples
+    --------
+    >>> L = np.stack([np.eye(4)] * 3); L[:, 0, 3] = 1.0        # each node 1 along x
+    >>> compose_hierarchy([2, 0, -1], L)[:, 0, 3]              # node 2 is the root
+    array([2., 3., 1.])
+    """
+    par = _parents(parents)
+    La = as_float_array(local, "local", last2=(4, 4))
+    if La.ndim < 3 or La.shape[-3] != len(par):
+        raise ValueError(
+            f"local must have shape (..., {len(par)}, 4, 4) for {len(par)} parents, got "
+            f"shape {La.shape}"
+        )
+    G = np.empty_like(La)
     for i in _topological_order(par):
-        G[..., i, :, :] = L[..., i, :, :] if par[i] < 0 else G[..., par[i], :, :] @ L[..., i, :, :]
+        G[..., i, :, :] = La[..., i, :, :] if par[i] < 0 else G[..., par[i], :, :] @ La[..., i, :, :]
     return G
 
 
@@ -436,11 +480,11 @@ def _bones_ok(T):  # pragma: no cover - compiled
     return True
 
 
-#: vertices per block of :func:`_lbs_by_bone_kernel`: its scratch stays in L1 cache
+#: vertices per block of the blocked kernels: their scratch stays in L1 cache
 _BLOCK = 256
 
 
-@kernel(contract=True)
+@kernel(contract=True, parallel=True)
 def _lbs_by_bone_kernel(PT, WT, T, out):  # pragma: no cover - compiled
     """u = sum_b w_b (T_b p) bone by bone over blocks of vertices, for few bones.
 
@@ -450,80 +494,97 @@ def _lbs_by_bone_kernel(PT, WT, T, out):  # pragma: no cover - compiled
     interleaved into ``out (V, 3)``.
     """
     n_vertices = PT.shape[1]
-    ax, ay, az = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
-    for s in range(0, n_vertices, _BLOCK):
-        n = min(_BLOCK, n_vertices - s)
-        xs, ys, zs = PT[0, s:s + n], PT[1, s:s + n], PT[2, s:s + n]
-        for b in range(WT.shape[0]):
-            r00, r01, r02, tx = T[b, 0, 0], T[b, 0, 1], T[b, 0, 2], T[b, 0, 3]
-            r10, r11, r12, ty = T[b, 1, 0], T[b, 1, 1], T[b, 1, 2], T[b, 1, 3]
-            r20, r21, r22, tz = T[b, 2, 0], T[b, 2, 1], T[b, 2, 2], T[b, 2, 3]
-            ws = WT[b, s:s + n]
-            if b == 0:
-                for i in range(n):
-                    w, x, y, z = ws[i], xs[i], ys[i], zs[i]
-                    ax[i] = w * (r00 * x + r01 * y + r02 * z + tx)
-                    ay[i] = w * (r10 * x + r11 * y + r12 * z + ty)
-                    az[i] = w * (r20 * x + r21 * y + r22 * z + tz)
-            else:
-                for i in range(n):
-                    w, x, y, z = ws[i], xs[i], ys[i], zs[i]
-                    ax[i] += w * (r00 * x + r01 * y + r02 * z + tx)
-                    ay[i] += w * (r10 * x + r11 * y + r12 * z + ty)
-                    az[i] += w * (r20 * x + r21 * y + r22 * z + tz)
-        for i in range(n):
-            out[s + i, 0], out[s + i, 1], out[s + i, 2] = ax[i], ay[i], az[i]
+    nb = (n_vertices + _BLOCK - 1) // _BLOCK
+    nc = chunks(n_vertices)
+    for c in prange(nc):
+        first, last = chunk(c, nc, nb)
+        ax, ay, az = np.empty(_BLOCK), np.empty(_BLOCK), np.empty(_BLOCK)
+        for blk in range(first, last):
+            s = blk * _BLOCK
+            n = min(_BLOCK, n_vertices - s)
+            xs, ys, zs = PT[0, s:s + n], PT[1, s:s + n], PT[2, s:s + n]
+            for b in range(WT.shape[0]):
+                M = affine_rows(T, b)
+                ws = WT[b, s:s + n]
+                if b == 0:
+                    for i in range(n):
+                        w = ws[i]
+                        u = affine_point(M, xs[i], ys[i], zs[i])
+                        ax[i], ay[i], az[i] = w * u[0], w * u[1], w * u[2]
+                else:
+                    for i in range(n):
+                        w = ws[i]
+                        u = affine_point(M, xs[i], ys[i], zs[i])
+                        ax[i] += w * u[0]
+                        ay[i] += w * u[1]
+                        az[i] += w * u[2]
+            for i in range(n):
+                put3(out, s + i, (ax[i], ay[i], az[i]))
+    return OK
 
 
-@kernel
+@device
+def _influence_status(w, b, n_bones):
+    """Status of one (weight, bone) pair of a vertex."""
+    if w < 0.0:
+        return NEGATIVE_WEIGHT
+    if b < 0 or b >= n_bones:
+        return BAD_INDEX
+    return OK
+
+
+@device
+def _sum_status(total, tol):
+    if abs(total - 1.0) <= tol:
+        return OK
+    return NONFINITE if total != total else BAD_WEIGHT_SUM
+
+
+@kernel(parallel=True)
 def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no cover
     """u = sum_k w_k (T_k p) vertex by vertex; normals by the cofactor matrix of the blend.
 
-    The weights are checked on the way (a status code says what is wrong).
+    The weights are checked on the way (the status says what is wrong).
     """
     n_bones = T.shape[0]
-    for v in range(P.shape[0]):
-        x, y, z = P[v, 0], P[v, 1], P[v, 2]
-        ux = uy = uz = 0.0
-        # the blended 3x3 part, needed only for normals
-        m00 = m01 = m02 = m10 = m11 = m12 = m20 = m21 = m22 = 0.0
-        total = 0.0
-        for k in range(idx.shape[1]):
-            w = W[v, k]
-            if w == 0.0:
-                continue
-            b = idx[v, k]
-            if w < 0.0:
-                return _NEGATIVE
-            if b < 0 or b >= n_bones:
-                return _BAD_INDEX
-            total += w
-            ux += w * (T[b, 0, 0] * x + T[b, 0, 1] * y + T[b, 0, 2] * z + T[b, 0, 3])
-            uy += w * (T[b, 1, 0] * x + T[b, 1, 1] * y + T[b, 1, 2] * z + T[b, 1, 3])
-            uz += w * (T[b, 2, 0] * x + T[b, 2, 1] * y + T[b, 2, 2] * z + T[b, 2, 3])
+    n = P.shape[0]
+    nc = chunks(n)
+    status = np.zeros(nc, np.int64)
+    for c in prange(nc):
+        start, stop = chunk(c, nc, n)
+        for v in range(start, stop):
+            x, y, z = row3(P, v)
+            ux = uy = uz = 0.0
+            # the blended 3x4 matrix, needed only for normals
+            m = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            total = 0.0
+            bad = OK
+            for k in range(idx.shape[1]):
+                w = W[v, k]
+                if w == 0.0:
+                    continue
+                b = idx[v, k]
+                bad = _influence_status(w, b, n_bones)
+                if bad != OK:
+                    break
+                total += w
+                M = affine_rows(T, b)
+                u = affine_point(M, x, y, z)
+                ux += w * u[0]
+                uy += w * u[1]
+                uz += w * u[2]
+                if with_normals:
+                    m = (m[0] + w * M[0], m[1] + w * M[1], m[2] + w * M[2], 0.0,
+                         m[4] + w * M[4], m[5] + w * M[5], m[6] + w * M[6], 0.0,
+                         m[8] + w * M[8], m[9] + w * M[9], m[10] + w * M[10], 0.0)
+            bad |= _sum_status(total, tol)
+            if bad != OK:
+                status[c] = bad
+                break
+            put3(out_p, v, (ux, uy, uz))
             if with_normals:
-                m00 += w * T[b, 0, 0]; m01 += w * T[b, 0, 1]; m02 += w * T[b, 0, 2]
-                m10 += w * T[b, 1, 0]; m11 += w * T[b, 1, 1]; m12 += w * T[b, 1, 2]
-                m20 += w * T[b, 2, 0]; m21 += w * T[b, 2, 1]; m22 += w * T[b, 2, 2]
-        if not abs(total - 1.0) <= tol:
-            return _NONFINITE if total != total else _BAD_SUM
-        out_p[v, 0], out_p[v, 1], out_p[v, 2] = ux, uy, uz
-        if with_normals:
-            # normals transform with the cofactor matrix det(A) A^-T: the matrix itself
-            # for a rotation, and still right when the blend is not one
-            nx, ny, nz = N[v, 0], N[v, 1], N[v, 2]
-            c0 = (m11 * m22 - m12 * m21) * nx + (m12 * m20 - m10 * m22) * ny \
-                + (m10 * m21 - m11 * m20) * nz
-            c1 = (m21 * m02 - m22 * m01) * nx + (m22 * m00 - m20 * m02) * ny \
-                + (m20 * m01 - m21 * m00) * nz
-            c2 = (m01 * m12 - m02 * m11) * nx + (m02 * m10 - m00 * m12) * ny \
-                + (m00 * m11 - m01 * m10) * nz
-            length = math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-            if length == 0.0:
-                out_n[v, 0], out_n[v, 1], out_n[v, 2] = 0.0, 0.0, 0.0
-            else:
-                out_n[v, 0], out_n[v, 1], out_n[v, 2] = c0 / length, c1 / length, c2 / length
-    return _OK
+                put3(out_n, v, unit3(cofactor_apply(m, row3(N, v))))
+    return merge(status)
 
 
 #: With at most this many bones LBS goes bone by bone (:func:`_lbs_by_bone_kernel`);
@@ -531,61 +592,106 @@ def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no
 _BY_BONE = 4
 
 
-@kernel
-def _dq_blend_kernel(idx, W, Q, tol, out_real, out_dual):  # pragma: no cover
-    """q = sum_k s_k w_k q_k / |.|, with s_k = sign(q_k . q_dominant), then made unit."""
+@device
+def _dq_part(Q, b, part):
+    """Real (``part`` 0) or dual (1) part of the dual quaternion ``Q[b]`` (rows
+    ``[real wxyz, dual wxyz]``)."""
+    o = 4 * part
+    return Q[b, o], Q[b, o + 1], Q[b, o + 2], Q[b, o + 3]
+
+
+@device
+def _hemisphere_dot(qb, qd):
+    """``qb . qd``, or for rotations exactly half a turn apart (dot 0, no hemisphere is
+    nearer) the product of their first non-zero entries: it still flips with the sign of
+    either quaternion, so the blend does not depend on those signs."""
+    dot = dot4(qb, qd)
+    if dot == 0.0:
+        fb = 0
+        while fb < 3 and qb[fb] == 0.0:
+            fb += 1
+        fd = 0
+        while fd < 3 and qd[fd] == 0.0:
+            fd += 1
+        dot = qb[fb] * qd[fd]
+    return dot
+
+
+@kernel(contract=True, parallel=True)
+def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragma: no cover
+    """DQS: q = sum_k s_k w_k q_k, s_k = sign(q_k . q_dominant), made unit, applied to p.
+
+    Over blocks of vertices in two passes: the first gathers each vertex's bones and
+    sums them (branchy: weights are checked on the way) into eight scratch columns, the
+    second normalises the blends and moves the points, a loop without gathers or
+    branches that the compiler vectorises.
+    """
     n_bones = Q.shape[0]
-    c = np.zeros(8)
-    for v in range(idx.shape[0]):
-        # the dominant bone of this vertex sets the hemisphere for all the others
-        dominant, heaviest = 0, -1.0
-        for k in range(idx.shape[1]):
-            if W[v, k] > heaviest:
-                heaviest = W[v, k]
-                dominant = k
-        d = idx[v, dominant]
-        if d < 0 or d >= n_bones:
-            return _BAD_INDEX
-        c[:] = 0.0
-        total = 0.0
-        for k in range(idx.shape[1]):
-            w = W[v, k]
-            if w == 0.0:
-                continue
-            if w < 0.0:
-                return _NEGATIVE
-            b = idx[v, k]
-            if b < 0 or b >= n_bones:
-                return _BAD_INDEX
-            total += w
-            dot = Q[b, 0] * Q[d, 0] + Q[b, 1] * Q[d, 1] + Q[b, 2] * Q[d, 2] + Q[b, 3] * Q[d, 3]
-            if dot == 0.0:
-                # rotations exactly half a turn apart: no hemisphere is nearer, so compare
-                # the signs of their first non-zero entries (this still flips with the sign
-                # of either quaternion, so the result does not depend on those signs)
-                first_b, first_d = 0, 0
-                while first_b < 3 and Q[b, first_b] == 0.0:
-                    first_b += 1
-                while first_d < 3 and Q[d, first_d] == 0.0:
-                    first_d += 1
-                dot = Q[b, first_b] * Q[d, first_d]
-            if dot < 0.0:
-                w = -w
-            for i in range(8):
-                c[i] += w * Q[b, i]
-        if not abs(total - 1.0) <= tol:
-            return _NONFINITE if total != total else _BAD_SUM
-        # unit dual quaternion: |real| = 1 and dual orthogonal to real
-        norm = math.sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + c[3] * c[3])
-        if norm < 1e-12:
-            return _ZERO_BLEND
-        for i in range(8):
-            c[i] /= norm
-        along = c[0] * c[4] + c[1] * c[5] + c[2] * c[6] + c[3] * c[7]
-        for i in range(4):
-            out_real[v, i] = c[i]
-            out_dual[v, i] = c[4 + i] - along * c[i]
-    return _OK
+    n_vertices = P.shape[0]
+    nb = (n_vertices + _BLOCK - 1) // _BLOCK
+    nc = chunks(n_vertices)
+    status = np.zeros(nc, np.int64)
+    for c in prange(nc):
+        first, last = chunk(c, nc, nb)
+        S = np.empty((8, _BLOCK))
+        for blk in range(first, last):
+            s0 = blk * _BLOCK
+            n = min(_BLOCK, n_vertices - s0)
+            bad = OK
+            for i in range(n):
+                v = s0 + i
+                # the dominant bone of this vertex sets the hemisphere for all the others
+                dominant, heaviest = 0, -1.0
+                for k in range(idx.shape[1]):
+                    if W[v, k] > heaviest:
+                        heaviest = W[v, k]
+                        dominant = k
+                d = idx[v, dominant]
+                if d < 0 or d >= n_bones:
+                    bad = BAD_INDEX
+                    break
+                qd = _dq_part(Q, d, 0)
+                r = (0.0, 0.0, 0.0, 0.0)
+                e = (0.0, 0.0, 0.0, 0.0)
+                total = 0.0
+                for k in range(idx.shape[1]):
+                    w = W[v, k]
+                    if w == 0.0:
+                        continue
+                    b = idx[v, k]
+                    bad = _influence_status(w, b, n_bones)
+                    if bad != OK:
+                        break
+                    total += w
+                    qr, qe = _dq_part(Q, b, 0), _dq_part(Q, b, 1)
+                    if _hemisphere_dot(qr, qd) < 0.0:
+                        w = -w
+                    r = (r[0] + w * qr[0], r[1] + w * qr[1], r[2] + w * qr[2], r[3] + w * qr[3])
+                    e = (e[0] + w * qe[0], e[1] + w * qe[1], e[2] + w * qe[2], e[3] + w * qe[3])
+                bad |= _sum_status(total, tol)
+                if bad == OK and dot4(r, r) < 1e-24:
+                    bad = ZERO_BLEND  # pragma: no cover - the sign correction prevents it
+                if bad != OK:
+                    break
+                for j in range(4):
+                    S[j, i] = r[j]
+                    S[4 + j, i] = e[j]
+            if bad != OK:
+                status[c] = bad
+                break
+            for i in range(n):
+                # unit dual quaternion: |real| = 1 and dual orthogonal to real
+                r = (S[0, i], S[1, i], S[2, i], S[3, i])
+                inv = 1.0 / math.sqrt(dot4(r, r))
+                r = (r[0] * inv, r[1] * inv, r[2] * inv, r[3] * inv)
+                e = (S[4, i] * inv, S[5, i] * inv, S[6, i] * inv, S[7, i] * inv)
+                along = dot4(r, e)
+                e = (e[0] - along * r[0], e[1] - along * r[1], e[2] - along * r[2],
+                     e[3] - along * r[3])
+                put3(out_p, s0 + i, dq_point(r, e, row3(P, s0 + i)))
+                if with_normals:
+                    put3(out_n, s0 + i, qrot(r, row3(N, s0 + i), 1.0))
+    return merge(status)
 
 
 # --------------------------------------------------------------------------------------
@@ -609,7 +715,7 @@ def _rest(vertices: ArrayLike, normals: ArrayLike | None) -> tuple[FloatArray, F
 
 
 def _raise_weights(status: int, idx, w, dense, n_bones) -> None:
-    if status in (_NEGATIVE, _BAD_SUM, _BAD_INDEX, _NONFINITE):
+    if status & (NEGATIVE_WEIGHT | BAD_WEIGHT_SUM | BAD_INDEX | NONFINITE):
         _weights_problem(idx, w, dense, n_bones, "weights")
 
 
@@ -619,7 +725,7 @@ def _lbs(P, N, idx, w, dense, T):
     out_n = np.empty_like(P) if N is not None else _NO_NORMALS
     status = _lbs_kernel(P, N if N is not None else out_n, idx, w, T, WEIGHT_SUM_TOL,
                          N is not None, out_p, out_n)
-    if status != _OK:
+    if status != OK:
         _raise_weights(status, idx, w, dense, T.shape[0])
         raise ValueError("linear_blend_skinning produced non-finite positions")
     return (out_p, out_n) if N is not None else out_p
@@ -638,15 +744,17 @@ def _bone_dqs(bone_transforms: ArrayLike, rigid_tol: float, check) -> FloatArray
 
 
 def _dqs(P, N, idx, w, dense, Q):
-    real, dual = np.empty((P.shape[0], 4)), np.empty((P.shape[0], 4))
-    status = _dq_blend_kernel(idx, w, Q, WEIGHT_SUM_TOL, real, dual)
-    if status == _ZERO_BLEND:  # pragma: no cover - the sign correction prevents it
+    """Positions (and normals if ``N``) by :func:`_dq_blend_kernel`, in one pass."""
+    out_p = np.empty_like(P)
+    out_n = np.empty_like(P) if N is not None else _NO_NORMALS
+    status = _dq_blend_kernel(P, N if N is not None else out_n, idx, w, Q, WEIGHT_SUM_TOL,
+                              N is not None, out_p, out_n)
+    if status & ZERO_BLEND:  # pragma: no cover - the sign correction prevents it
         raise ValueError("the blended dual quaternion of a vertex is zero")
-    if status != _OK:
+    if status != OK:
         _raise_weights(status, idx, w, dense, Q.shape[0])
-    # the kernel made each (real, dual) a unit dual quaternion: move the points with it
-    out_p = _move(real, dual, P)
-    return out_p if N is None else (out_p, quat_rotate(real, N))
+        raise ValueError("dual_quaternion_skinning produced non-finite positions")
+    return (out_p, out_n) if N is not None else out_p
 
 
 class Skin:
@@ -753,6 +861,17 @@ class Skin:
         out_p = np.empty((self.n_vertices, 3))
         _lbs_by_bone_kernel(self._PT, self._WT, T, out_p)
         return out_p
+
+    def deform(self, bone_transforms: ArrayLike, method: str = "lbs"):
+        """One frame by the registered skinning ``method`` (see :data:`SKINNING_METHODS`).
+
+        Returns
+        -------
+        positions : ndarray, shape (V, 3)
+        normals : ndarray, shape (V, 3)
+            Only if the skin has normals.
+        """
+        return getattr(self, skinning_method(method).skin_method)(bone_transforms)
 
     def dqs(self, bone_transforms: ArrayLike, *, rigid_tol: float = RIGID_TOL):
         """Dual-quaternion skinning of this mesh for one frame.
@@ -870,6 +989,54 @@ def dual_quaternion_skinning(vertices: ArrayLike, weights: Any, bone_transforms:
     Q = _bone_dqs(bone_transforms, rigid_tol, _bones)
     idx, w, dense = _as_weights(weights, P.shape[0], len(Q))
     return _dqs(P, N, idx, w, dense, Q)
+
+
+class SkinningMethod(NamedTuple):
+    """One skinning method, registered once in :data:`SKINNING_METHODS`.
+
+    Attributes
+    ----------
+    name : str
+        Short name, as passed around (``"lbs"``).
+    title : str
+        For plots and tables.
+    function : callable
+        ``function(vertices, weights, bone_transforms, *, normals=None)``.
+    skin_method : str
+        The :class:`Skin` method that does the same frame by frame.
+    """
+
+    name: str
+    title: str
+    function: Any
+    skin_method: str
+
+
+#: Every skinning method by name; a new method is one more entry (and its functions).
+SKINNING_METHODS: dict[str, SkinningMethod] = {
+    "lbs": SkinningMethod("lbs", "linear blend skinning (LBS)", linear_blend_skinning, "lbs"),
+    "dqs": SkinningMethod("dqs", "dual-quaternion skinning (DQS)", dual_quaternion_skinning,
+                          "dqs"),
+}
+
+
+def skinning_method(method: str) -> SkinningMethod:
+    """The registered :class:`SkinningMethod` called ``method``; a clear error otherwise.
+
+    Returns
+    -------
+    SkinningMethod
+
+    Examples
+    --------
+    >>> skinning_method("dqs").title
+    'dual-quaternion skinning (DQS)'
+    """
+    m = SKINNING_METHODS.get(method) if isinstance(method, str) else None
+    if m is None:
+        names = " or ".join(repr(k) for k in SKINNING_METHODS)
+        raise ValueError(f"method must be {names}, got {method!r}")
+    return m
 
 
 # --------------------------------------------------------------------------------------
@@ -1071,12 +1238,12 @@ def candy_wrapper_table(thetas: ArrayLike | None = None,
     arm = two_bone_arm() if arm is None else arm
     v0 = mesh_volume(arm.vertices, arm.faces)
     ring = arm.elbow_ring
-    res = {k: np.empty(len(th)) for k in ("lbs_radius", "dqs_radius", "lbs_volume", "dqs_volume")}
+    res = {f"{m}_{k}": np.empty(len(th)) for m in SKINNING_METHODS for k in ("radius", "volume")}
     half = np.stack([np.cos(th / 2), np.sin(th / 2), 0 * th, 0 * th], axis=1)
     for n, q in enumerate(half):
         T = arm.bone_transforms(elbow=q)
-        for method, fn in (("lbs", linear_blend_skinning), ("dqs", dual_quaternion_skinning)):
-            p = fn(arm.vertices, arm.weights, T)
+        for method, m in SKINNING_METHODS.items():
+            p = m.function(arm.vertices, arm.weights, T)
             res[f"{method}_radius"][n] = np.linalg.norm(p[ring, 1:], axis=1).mean() / arm.radius
             res[f"{method}_volume"][n] = mesh_volume(p, arm.faces) / v0
     return {"theta": th, "theta_deg": np.degrees(th), **res}
