@@ -116,3 +116,70 @@ def test_a_deck_opens_over_file_urls_with_no_network(decks, tmp_path):
     assert not failed, f"requests failed: {failed}"
     remote = [u for u in requests if not u.startswith(("file:", "data:", "blob:"))]
     assert not remote, f"the deck asked the network for {remote}"
+
+
+# What each slide shows, in the page: the images and code blocks of the current slide
+# that leave the slide's area (reveal.js's 960x700, scaled to the window) or the window,
+# or that scroll sideways (a long code line cut off at the right).
+_OUTSIDE = """() => {
+  const slide = document.querySelector('.reveal .slides section.present section.present') ||
+                document.querySelector('.reveal .slides > section.present');
+  const area = document.querySelector('.reveal .slides').getBoundingClientRect();
+  const left = Math.max(area.left, 0), right = Math.min(area.right, window.innerWidth);
+  const top = Math.max(area.top, 0), bottom = Math.min(area.bottom, window.innerHeight);
+  const out = [];
+  for (const el of slide.querySelectorAll('img, pre')) {
+    const r = el.getBoundingClientRect();
+    if (r.width === 0 || r.height === 0) continue;
+    if (r.left < left - 1 || r.right > right + 1 || r.top < top - 1 || r.bottom > bottom + 1 ||
+        el.scrollWidth > el.clientWidth + 1)
+      out.push(`${el.tagName} at [${[r.left, r.top, r.right, r.bottom].map(Math.round)}] in ` +
+               `[${[left, top, right, bottom].map(Math.round)}], scroll width ${el.scrollWidth} ` +
+               `of ${el.clientWidth}: ${(el.textContent || '').slice(0, 40)}`);
+  }
+  return out;
+}"""
+_SLIDES = """() => [...document.querySelectorAll('.reveal .slides > section')].map(
+    s => Math.max(s.querySelectorAll(':scope > section').length, 1))"""
+
+
+@pytest.mark.slow
+@pytest.mark.browser
+@pytest.mark.parametrize("width, height", [(1280, 800), (1920, 1080)])
+def test_every_figure_and_code_line_fits_its_slide(decks, tmp_path, width, height):
+    """Headless Chromium shows every slide of every deck; the bounding box of each image
+    and code block lies inside the slide, and no code block scrolls sideways."""
+    from playwright.sync_api import sync_playwright
+
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", "--no-first-run"]
+    problems, seen = [], 0
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=flags,
+                                    headless=True)
+        try:
+            page = browser.new_page(viewport={"width": width, "height": height})
+            for stem, deck in decks.items():
+                page.goto(deck.as_uri())
+                page.wait_for_selector(".reveal.ready", timeout=30_000)
+                for h, n_v in enumerate(page.evaluate(_SLIDES)):
+                    for v in range(n_v):
+                        page.evaluate(f"location.hash = '#/{h}/{v}'")
+                        # the slide is fitted after MathJax typesets it: give it time,
+                        # and look again before calling it a problem (a busy machine)
+                        page.wait_for_timeout(200)
+                        bad = page.evaluate(_OUTSIDE)
+                        for _ in range(5):
+                            if not bad:
+                                break
+                            page.wait_for_timeout(500)
+                            bad = page.evaluate(_OUTSIDE)
+                        seen += 1
+                        if bad:
+                            shot = tmp_path / f"{stem}-{h}-{v}.png"
+                            page.screenshot(path=str(shot))
+                            problems.append(f"{stem} slide {h}/{v} ({shot}): " + "; ".join(bad))
+        finally:
+            browser.close()
+    assert seen > 40, f"only {seen} slides looked at"
+    assert not problems, f"at {width}x{height}:\n" + "\n".join(problems)
