@@ -11,8 +11,9 @@ For every submission in ``$VRMATH_GRADING_DIR/submitted/*/ASSIGNMENT``:
    or more grading processes (``--jobs``), with the runtime audit
    (:mod:`vrmath.grading.integrity`): a test cell that runs while what it relies on was
    tampered with scores 0, and its output says why;
-3. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed), in
-   one batch for the class.
+3. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed; a
+   summary of every test cell's score and reason at the top, the grader's findings that
+   changed a score with their reason; maths as MathML, no CDN), in one batch for the class.
 
 What each assignment grades is declared once, in :mod:`vrmath.grading.assignments`.
 
@@ -326,6 +327,8 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
                 cfg.Execute.timeout = timeout
         cfg.GuardedExecute.findings_dir = str(Path(tmp) / "findings")
         cfg.GuardedExecute.enforce = bool(penalties)
+        from .feedback import feedback_config
+        cfg.merge(feedback_config())        # per-cell summary, maths without a CDN
         if overrides is not None:
             cfg.merge(overrides)
         api = nbgrader_api(root, cfg)
