@@ -79,7 +79,7 @@ SKIN = [  # (case, sample, mutation, message regex)
     ("shared child", "SimpleSkin.gltf", _set(("nodes", 0, "children"), [2]),
      r"node 2 is a child of both node 0 and node 1"),
     ("cycle", "SimpleSkin.gltf", _set(("nodes", 2, "children"), [1]),
-     r"its own ancestor: the node hierarchy has a cycle"),
+     r"the node hierarchy has a cycle: .*cycle through bone [12]"),
     ("mesh without skin", "SimpleSkin.gltf", _both(_delete(("skins",)), _delete(("nodes", 0, "skin"))),
      r"JOINTS_0/WEIGHTS_0 but no skin"),
     ("inverse bind matrices", "SimpleSkin.gltf", _set(("accessors", 4, "count"), 1),

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..skinning import compose_hierarchy
 from ._binary import Document, load, read_accessor
 
 __all__ = ["GltfPrimitive", "GltfMesh", "GltfNode", "GltfSkin", "GltfChannel", "GltfAnimation",
@@ -360,13 +361,10 @@ def _link_children(doc: Document, nodes: list[GltfNode]) -> None:
                 doc.fail(f"node {c} is a child of both node {nodes[c].parent} and node {ni}; "
                          "a node has at most one parent")
             nodes[c].parent = ni
-    for ni in range(len(nodes)):     # with one parent each, a cycle never reaches a root
-        seen, i = set(), ni
-        while i >= 0:
-            if i in seen:
-                doc.fail(f"node {ni} is its own ancestor: the node hierarchy has a cycle")
-            seen.add(i)
-            i = nodes[i].parent
+    try:    # with one parent each, only a cycle can stop it being a forest
+        compose_hierarchy([n.parent for n in nodes], np.broadcast_to(np.eye(4), (len(nodes), 4, 4)))
+    except ValueError as exc:
+        doc.fail(f"the node hierarchy has a cycle: {exc}")
 
 
 def _roots(doc: Document, nodes: list[GltfNode]) -> list[int]:

@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import fields
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
 from ..morphing import blend_shapes
 from ..quaternion import quat_normalize, quat_to_matrix, slerp
-from ..skinning import dual_quaternion_skinning, linear_blend_skinning, validate_weights
+from ..skinning import compose_hierarchy, skinning_method, validate_weights
 from .reader import (FloatArray, GltfAnimation, GltfChannel, GltfDocument, GltfPrimitive,
                      GltfSkin, read_document)
 
@@ -112,23 +112,6 @@ def sample(ch: GltfChannel, time: float) -> FloatArray:
     return (1.0 - s) * a + s * b
 
 
-def _world_matrices(local: FloatArray, parents: list[int]) -> FloatArray:
-    """Node-to-world matrices ``(n, 4, 4)``: each local matrix with its ancestors' composed
-    in (the reader has checked that the hierarchy is a forest)."""
-    G = np.empty_like(local)
-    done = np.zeros(len(local), dtype=bool)
-    for i in range(len(local)):
-        chain = []
-        while i >= 0 and not done[i]:
-            chain.append(i)
-            i = parents[i]
-        for j in reversed(chain):         # from the highest unfinished ancestor down
-            p = parents[j]
-            G[j] = local[j] if p < 0 else G[p] @ local[j]
-            done[j] = True
-    return G
-
-
 class GltfScene(GltfDocument):
     """A glTF 2.0 file decoded for skinning and morphing (see :func:`read_gltf`).
 
@@ -207,7 +190,7 @@ class GltfScene(GltfDocument):
         return self._world(self.local_matrices(time, animation))
 
     def _world(self, local: FloatArray) -> FloatArray:
-        return _world_matrices(local, [n.parent for n in self.nodes])
+        return compose_hierarchy([n.parent for n in self.nodes], local)
 
     def skin_of(self, node: int) -> GltfSkin:
         """The skin of a mesh node; a clear error if it has none."""
@@ -253,10 +236,10 @@ class GltfScene(GltfDocument):
 
         Morph targets are blended with :func:`vrmath.morphing.blend_shapes` (deltas and
         :meth:`morph_weights`); a skinned mesh is then deformed with
-        :func:`vrmath.skinning.linear_blend_skinning` (``method="lbs"``, the
-        specification's skinning, what glTF viewers do) or
-        :func:`vrmath.skinning.dual_quaternion_skinning` (``"dqs"``) and
-        :meth:`joint_matrices`; an unskinned mesh is moved by its node's world matrix.
+        the method registered as ``method`` in :data:`vrmath.skinning.SKINNING_METHODS`
+        (``"lbs"``, linear blend skinning, is the specification's and what glTF viewers
+        do; ``"dqs"`` dual quaternions) and :meth:`joint_matrices`; an unskinned mesh is
+        moved by its node's world matrix.
 
         Joint weights are used as stored, as the specification does: its skin matrix
         ``S = sum_k w_k J_k`` (no renormalisation) acts on the homogeneous point
@@ -274,15 +257,15 @@ class GltfScene(GltfDocument):
         time : float, optional
             Seconds; None for the rest pose.
         animation, primitive : int
-        method : {"lbs", "dqs"}
+        method : str
+            A key of :data:`vrmath.skinning.SKINNING_METHODS` (``"lbs"``, ``"dqs"``).
 
         Returns
         -------
         ndarray, shape (V, 3)
         """
         self._check_node(node)
-        if method not in ("lbs", "dqs"):
-            raise ValueError(f"method must be 'lbs' or 'dqs', got {method!r}")
+        skinning = skinning_method(method)
         m = self.nodes[node].mesh
         if m is None:
             raise ValueError(f"node {node} ({self.nodes[node].name!r}) has no mesh")
@@ -299,7 +282,7 @@ class GltfScene(GltfDocument):
             raise ValueError(f"{self.path.name}: node {node} has a skin but its mesh has no "
                              "JOINTS_0/WEIGHTS_0 attributes")
         skin = self.skins[self.nodes[node].skin]
-        return _skinned(prim, p, G[skin.joints] @ skin.inverse_bind_matrices, method,
+        return _skinned(prim, p, G[skin.joints] @ skin.inverse_bind_matrices, skinning.function,
                         f"{self.path.name}: JOINTS_n/WEIGHTS_n of mesh {m}")
 
 
@@ -310,13 +293,12 @@ def _morphed(prim: GltfPrimitive, weights: FloatArray | None) -> FloatArray:
     return blend_shapes(prim.positions, prim.target_positions, weights, deltas=True)
 
 
-def _skinned(prim: GltfPrimitive, p: FloatArray, T: FloatArray, method: str,
+def _skinned(prim: GltfPrimitive, p: FloatArray, T: FloatArray, skin: Callable,
              name: str) -> FloatArray:
     """``p`` skinned with the primitive's joints and weights by the joint matrices ``T``."""
     validate_weights((prim.joints, prim.weights), len(T), tol=WEIGHT_SUM_TOL, name=name)
     # (S (p, 1)) / s with s = sum_k w_k: the stored weights' blend (see pose_mesh)
     unit = (prim.joints, prim.weights / prim.weights.sum(axis=1, keepdims=True))
-    skin = dual_quaternion_skinning if method == "dqs" else linear_blend_skinning
     return skin(p, unit, T)
 
 
