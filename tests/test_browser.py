@@ -280,7 +280,13 @@ def ask_kernel(page, code: str) -> str:
 def test_euler_scene_slider_in_the_browser(browser, lab, capsys):
     page = open_and_run(browser, lab, "02_euler_angles_and_gimbal_lock.ipynb", 1)
     try:
+        start = float(ask_kernel(page, "print(scene.widgets['e0'].value)"))
         frames, lat = move_slider(page, 0, "yaw about Y")
+        # one arrow key, one degree: the slider snaps to its 1 deg grid, then steps
+        moved = float(ask_kernel(page, "print(scene.widgets['e0'].value)"))
+        assert abs(moved - (round(start) + PRESSES)) <= 1.0, (start, moved)
+        type_into_slider(page, 0, "pitch about X", "37")
+        wait_for_kernel_value(page, "scene.widgets['e1'].value", 37.0)
         check_frame(frames[0], "Euler scene before")
         check_frame(frames[1], "Euler scene after the yaw slider")
         diff = np.abs(frames[0].astype(int) - frames[1].astype(int)).max(axis=2) > 24
@@ -320,6 +326,28 @@ def test_deformation_scene_slider_in_the_browser(browser, lab, capsys, notebook,
     finally:
         page.close()
         shutdown_kernels(lab)
+
+
+def type_into_slider(page, scene: int, label: str, text: str) -> None:
+    """Type a value into a slider's readout (it is editable) and press Enter."""
+    box = page.locator("img.vrmath-scene").nth(scene).locator(
+        "xpath=ancestor::div[contains(@class, 'widget-vbox')][1]")
+    readout = box.locator(".widget-slider", has_text=label).first.locator(".widget-readout").first
+    readout.click()
+    page.keyboard.press("Control+A")
+    page.keyboard.type(text)
+    page.keyboard.press("Enter")
+
+
+def wait_for_kernel_value(page, expr: str, want: float, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while True:
+        got = float(ask_kernel(page, f"print({expr})"))
+        if abs(got - want) < 1e-9:
+            return
+        if time.monotonic() > deadline:
+            pytest.fail(f"after typing {want} the kernel has {expr} = {got}")
+        time.sleep(0.5)
 
 
 def burst_renders_the_final_value(page, label: str, presses: int = 10) -> None:

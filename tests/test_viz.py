@@ -820,3 +820,17 @@ def test_skinning_scene_rigid_panel_and_stripes():
         s2.close()
     finally:
         s.close()
+
+
+@pytest.mark.parametrize("width", [320, 640])
+def test_face_weights_readout_stays_inside_with_every_weight_set(width):
+    from vrmath import meshes
+
+    face = meshes.procedural_face(16, 24)
+    s = viz.BlendShapeScene(face, window_size=(width, 3 * width // 4), source="procedural")
+    try:
+        s.set_values(**{n: 0.5 for n in face.names})
+        assert all(f"{n} +0.50" in s.readouts["info"] for n in face.names)
+        assert not _text_outside_its_viewport(s)
+    finally:
+        s.close()

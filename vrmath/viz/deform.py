@@ -260,7 +260,9 @@ class BlendShapeScene(Scene):
             d = np.einsum("k,kvc->vc", w, self.deltas[:, self.arrow_idx])
             self.update("arrows", np.r_[start, start + d])
         active = [f"{n} {v:+.2f}" for n, v in zip(self.face.names, w) if v != 0]
-        self.set_readout("info", "weights: " + (", ".join(active) if active else "all zero (neutral)"))
+        # two weights a line: many at once would run off the frame
+        lines = [", ".join(active[k:k + 2]) for k in range(0, len(active), 2)]
+        self.set_readout("info", "weights: " + (",\n".join(lines) if active else "all zero (neutral)"))
 
 
 class GltfSkinScene(Scene):
