@@ -56,8 +56,7 @@ _WATCHED = _FS_EVENTS | {"sqlite3.connect", "object.__setattr__", "object.__dela
 _HEAPTYPE = 1 << 9          # Py_TPFLAGS_HEAPTYPE: a class whose attributes can be set
 
 
-def _own_function() -> None:
-    """(Only its type is used.)"""
+_FUNCTION = type(lambda: None)
 
 
 class WithheldError(NotImplementedError):
@@ -129,25 +128,19 @@ class Guard:
         self.instances = {k: set(vars(o)) for k, o in self._instances().items()}
 
     def _own_objects(self) -> None:
+        values = [v for d in self.module_dicts.values() for v in d.values()]
         owned = getattr(self, "owned", set())
+        owned.update(map(id, values))
+        dispatcher = type(sys.modules["numpy"].allclose) if "numpy" in sys.modules else None
+        # the Python bodies behind numpy's dispatchers and behind wrappers
+        owned.update(id(v._implementation) for v in values if type(v) is dispatcher)
+        owned.update(id(w) for v in values if type(v) is _FUNCTION
+                     for w in (v.__dict__.get("__wrapped__"), v.__dict__.get("py_func")) if w is not None)
+        # Python classes can be patched (an audit event only from Python 3.12 on)
         classes = getattr(self, "classes", {})
-        function = type(_own_function)
-        for d in self.module_dicts.values():
-            for v in d.values():
-                t = type(v)
-                if t is function:
-                    owned.add(id(v))
-                    inner = v.__dict__.get("__wrapped__") or v.__dict__.get("py_func")
-                    if inner is not None:
-                        owned.add(id(inner))
-                elif isinstance(v, type):
-                    owned.add(id(v))
-                    # Python classes can be patched (an audit event only from Python 3.12 on)
-                    if v.__flags__ & _HEAPTYPE and id(v) not in classes:
-                        classes[id(v)] = (v, dict(vars(v)))
-                elif t.__name__ == "_ArrayFunctionDispatcher":   # numpy: the Python body
-                    owned.add(id(v))
-                    owned.add(id(v._implementation))
+        for v in values:
+            if isinstance(v, type) and v.__flags__ & _HEAPTYPE and id(v) not in classes:
+                classes[id(v)] = (v, dict(vars(v)))
         self.owned, self.classes = owned, classes
 
     def refresh(self) -> None:
@@ -259,15 +252,10 @@ class Guard:
             if now.get(n) is not m:
                 out.append(f"sys.modules[{n!r}] was replaced or removed")
                 continue
-            d, snap = vars(m), self.module_dicts[n]
-            for k, v in snap.items():
-                if d.get(k, _MISSING) is not v:
-                    out.append(f"{n}.{k} was replaced or deleted")
+            out += [f"{n}.{k} was replaced or deleted" for k in _changed(self.module_dicts[n], vars(m))]
         for cls, snap in self.classes.values():
-            d = vars(cls)
-            for k, v in snap.items():
-                if d.get(k, _MISSING) is not v:
-                    out.append(f"{cls.__module__}.{cls.__qualname__}.{k} was replaced or deleted")
+            out += [f"{cls.__module__}.{cls.__qualname__}.{k} was replaced or deleted"
+                    for k in _changed(snap, vars(cls))]
         if self.shell.user_ns is not self.ns:
             out.append("the notebook's namespace was replaced")
         hooks = self._hooks()
@@ -353,6 +341,19 @@ class Guard:
 
 _MISSING = object()
 _GUARD: Guard | None = None
+
+
+def _changed(snapshot: dict, now: Any) -> list[str]:
+    """Keys of ``snapshot`` whose value in ``now`` is not the very same object.
+
+    The common case (nothing changed) is one comparison of item views in C, where an
+    identical object compares equal without being asked; only then a slow look."""
+    try:
+        if snapshot.items() <= now.items():
+            return []
+    except Exception:  # noqa: BLE001 - a changed value that refuses comparison: look closer
+        pass
+    return [k for k, v in snapshot.items() if now.get(k, _MISSING) is not v]
 
 
 def install(shell: Any = None) -> Guard:
