@@ -12,7 +12,8 @@ on top:
   that warns is a lecture with a bug);
 * a lecture cell that shows a scene (``scene.show()``) must produce a live widget;
 * in a released exercise (``exercises/``) a cell that stops at the student's
-  ``NotImplementedError`` is an expected failure; any other error fails.
+  ``NotImplementedError`` (directly, or as a test cell's report that the part is not
+  written yet) is an expected failure; any other error fails.
 """
 from __future__ import annotations
 
@@ -39,6 +40,23 @@ def _folder(item: pytest.Item) -> str:
     return path.parent.name if path.parent.name == "lectures" else path.parent.parent.name
 
 
+# How vrmath.grading.checks.explain words a part the student has not written yet.
+UNANSWERED = ("not implemented yet", "is not defined yet")
+
+
+def _unanswered(error: dict) -> bool:
+    """The error of a released exercise's cell is only the student's missing work: the
+    stub's own NotImplementedError, or a test cell's AssertionError every line of which
+    says so (a Tally lists one line per example: ``- label: message``)."""
+    if error.get("ename") == "NotImplementedError":
+        return True
+    if error.get("ename") != "AssertionError":
+        return False
+    lines = [ln for ln in error.get("evalue", "").splitlines() if ln.strip()]
+    items = [ln for ln in lines if ln.startswith("- ")] or lines
+    return bool(items) and all(any(u in ln for u in UNANSWERED) for ln in items)
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(items):
     for item in items:
@@ -54,8 +72,7 @@ def pytest_runtest_call(item):
         result = yield
     except Exception:
         errors = [o for o in getattr(item, "test_outputs", []) if o.get("output_type") == "error"]
-        if (_folder(item) == "exercises" and errors
-                and errors[-1].get("ename") == "NotImplementedError"):
+        if _folder(item) == "exercises" and errors and _unanswered(errors[-1]):
             pytest.xfail("stops at the student's part (NotImplementedError), as released")
         raise
     outputs = getattr(item, "test_outputs", [])

@@ -162,7 +162,11 @@ def test_nbval_fails_a_notebook_by_its_cell(tmp_path):
     _notebook(tmp_path / "lectures" / "scene.ipynb", "class S:\n    def show(self): return 1\nscene = S()",
               "scene.show()")
     _notebook(tmp_path / "exercises" / "ps0_x" / "ps0_x.ipynb",
-              "def f():\n    # YOUR CODE HERE\n    raise NotImplementedError()", "f()", "f(",)
+              "def f():\n    # YOUR CODE HERE\n    raise NotImplementedError()", "f()", "f(",
+              "raise AssertionError('2 of 2 examples not passed:\\n- a: f is not implemented yet"
+              " (it still raises NotImplementedError)\\n- b: x is not defined yet: write it')",
+              "raise AssertionError('2 of 2 examples not passed:\\n- a: f is not implemented yet"
+              " (it still raises NotImplementedError)\\n- b: f(2) should be 4, got 5')")
     env = dict(os.environ, PYTHONPATH=str(REPO))
     env.pop("VRMATH_VIZ_BACKEND", None)
     run = subprocess.run(
@@ -181,7 +185,8 @@ def test_nbval_fails_a_notebook_by_its_cell(tmp_path):
     assert [outcome("scene.ipynb", i) for i in range(2)] == ["PASSED", "FAILED"], out[-3000:]
     assert "showed no live widget" in out
     # a released exercise may stop at the student's stub, and nowhere else
-    assert [outcome("ps0_x.ipynb", i) for i in range(3)] == ["PASSED", "XFAIL", "FAILED"], out[-3000:]
+    assert [outcome("ps0_x.ipynb", i) for i in range(5)] == \
+        ["PASSED", "XFAIL", "FAILED", "XFAIL", "FAILED"], out[-3000:]
 
 
 @pytest.mark.parametrize("name", NAMES)
