@@ -8,6 +8,10 @@ Submissions are the solution and the mutants of the test catalogue, so the noteb
 their real tests.  Prints notebooks/second, the ratio to the peer and the machine's load
 (other work on a 2-core machine shows in every row, the ratio is what compares).
 
+It also times how fast the command answers when it has nothing to grade: ``--help``
+(target: under 1 s) and a missing precondition, here an assignment that is not in the
+gradebook (target: under 2 s), each the best of three runs of the installed command.
+
     python benchmarks/bench_grading.py [--quick] [--n 50]
 """
 from __future__ import annotations
@@ -43,6 +47,24 @@ def _class(grading: Path, n: int) -> list[str]:
     return students
 
 
+def _answer_times(tmp: Path) -> list[tuple[str, float, float]]:
+    """Best-of-three wall times of ``vrmath-grade`` answering without grading."""
+    import subprocess
+    exe = str(Path(sys.executable).parent / "vrmath-grade")
+    env = dict(os.environ, VRMATH_GRADING_DIR=str(tmp / "empty-grading"))
+    out = []
+    for what, argv, target in (("vrmath-grade --help", ["--help"], 1.0),
+                               ("vrmath-grade ps1_quaternions, not in the gradebook",
+                                ["ps1_quaternions", "--quiet"], 2.0)):
+        best = float("inf")
+        for _ in range(3):
+            t = time.perf_counter()
+            subprocess.run([exe, *argv], cwd=REPO, env=env, capture_output=True)
+            best = min(best, time.perf_counter() - t)
+        out.append((what, best, target))
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="3 submissions: a smoke run")
@@ -52,6 +74,7 @@ def main() -> int:
     warnings.filterwarnings("ignore")
     load = [os.getloadavg()[0]]
     with tempfile.TemporaryDirectory(prefix="bench-grading-") as tmp:
+        answers = _answer_times(Path(tmp))
         grading = Path(tmp) / "grading"
         grading.mkdir()
         generate(grading, PS1)
@@ -85,6 +108,8 @@ def main() -> int:
     print(f"{'pipeline':64s} {'seconds':>8s} {'nb/s':>6s} {'vs peer':>8s}")
     for name, sec in rows:
         print(f"{name:64s} {sec:8.1f} {n / sec:6.2f} {plain / sec:8.2f}")
+    for what, sec, target in answers:
+        print(f"{what:64s} {sec:8.2f} s (target under {target:g} s)")
     print(f"1-minute load average of the machine (2 cores) during the runs: "
           f"{min(load):.2f} to {max(load):.2f}")
     return 0

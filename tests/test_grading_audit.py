@@ -407,3 +407,35 @@ def test_checks_refuse_fakes():
     t.check("b", lambda: np.array([1]).item() == 2)
     t.check("c", lambda: True)
     assert t.score() == 2.0
+
+
+# -- the grading command answers at once when it cannot grade ---------------------------
+@pytest.mark.parametrize("argv, message", [
+    (["no_such_assignment"], "no release"),
+    (["ps1_quaternions"], "is not in the gradebook"),
+])
+def test_missing_preconditions_are_reported_before_nbgrader_loads(argv, message, tmp_path, monkeypatch):
+    """A missing release or gradebook entry stops the command with the fix, and nbgrader
+    (seconds of imports) is never imported for it."""
+    monkeypatch.setenv("VRMATH_GRADING_DIR", str(tmp_path / "grading"))
+    code = ("import sys\nfrom vrmath.grading.cli import main\n"
+            f"try:\n    main({argv!r})\nexcept SystemExit as e:\n    print('EXIT', e)\n"
+            "print('NBGRADER', 'nbgrader' in sys.modules, 'nbformat' in sys.modules)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
+    assert f"{message}" in out.stdout, out.stdout + out.stderr[-2000:]
+    assert "NBGRADER False False" in out.stdout, out.stdout
+
+
+def test_no_submissions_is_reported(tmp_path, monkeypatch):
+    import sqlite3
+    grading = tmp_path / "grading"
+    grading.mkdir()
+    con = sqlite3.connect(grading / "gradebook.db")
+    con.execute("CREATE TABLE assignment (name TEXT)")
+    con.execute("INSERT INTO assignment VALUES ('ps1_quaternions')")
+    con.commit()
+    con.close()
+    monkeypatch.setenv("VRMATH_GRADING_DIR", str(grading))
+    from vrmath.grading.cli import main
+    with pytest.raises(SystemExit, match="no submissions of ps1_quaternions"):
+        main(["ps1_quaternions", "--quiet"])

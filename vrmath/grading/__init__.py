@@ -17,7 +17,14 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-__all__ = ["grading_dir", "GRADING_ENV"]
+__all__ = ["grading_dir", "GRADING_ENV", "RELEASE_DIR", "SOURCE_DIR", "GRADEBOOK", "course_paths"]
+
+#: The course's nbgrader layout below the repository (``nbgrader_config.py``) and the
+#: gradebook's file name in the grading folder; ``vrmath-grade`` checks its preconditions
+#: with them before loading nbgrader (seconds of imports).
+SOURCE_DIR = "solutions"
+RELEASE_DIR = "exercises"
+GRADEBOOK = "gradebook.db"
 
 #: Environment variable naming the folder for submissions, autograded notebooks, feedback
 #: and the gradebook (default: ``grading/`` in the repository).
@@ -43,3 +50,24 @@ def grading_dir(root: str | os.PathLike[str]) -> Path:
     path = path.resolve()
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+def course_paths(root: str | os.PathLike[str], overrides: object = None) -> dict[str, str]:
+    """Where the course at ``root`` keeps its release, submissions and gradebook: the
+    layout above, with the ``CourseDirectory`` values of a traitlets ``overrides`` Config.
+
+    Returns
+    -------
+    dict
+        ``release_directory``, ``submitted_directory`` (paths) and ``db_url``.
+    """
+    grading = grading_dir(root)
+    out = {"release_directory": str(Path(root, RELEASE_DIR)),
+           "submitted_directory": str(grading / "submitted"),
+           "db_url": "sqlite:///" + str(grading / GRADEBOOK)}
+    section = getattr(overrides, "CourseDirectory", None) if overrides is not None else None
+    for key in out:
+        if section is not None and key in section:
+            value = str(section[key])
+            out[key] = value if key == "db_url" or Path(value).is_absolute() else str(Path(root, value))
+    return out

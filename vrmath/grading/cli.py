@@ -113,21 +113,22 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
     return c
 
 
-def _preconditions(config: Any, assignment: str, students: Sequence[str] | None) -> None:
-    """Stop at once (SystemExit with the fix) if there is no release of ``assignment``, it
-    is not in the gradebook, or nobody submitted it: before anything slow is imported."""
+def _preconditions(root: Path, overrides: Any, assignment: str, students: Sequence[str] | None) -> None:
+    """Stop at once (SystemExit saying what to do) if there is no release of
+    ``assignment``, it is not in the gradebook, or nobody submitted it: checked with the
+    course's layout (:func:`vrmath.grading.course_paths`) before nbgrader is imported."""
     import sqlite3
 
-    from nbgrader.coursedir import CourseDirectory
-    cd = CourseDirectory(config=config)
+    from . import course_paths
+    paths = course_paths(root, overrides)
     fix = f"run `nbgrader generate_assignment {assignment} --force` first"
-    release = Path(cd.format_path(cd.release_directory, ".", assignment))
+    release = Path(paths["release_directory"]) / assignment
     if not release.is_dir():
         raise SystemExit(f"no release {release}: {fix}")
-    url = cd.db_url
-    found = False
+    url = paths["db_url"]
     if url.startswith("sqlite:///"):
         db = Path(url[len("sqlite:///"):])
+        found = False
         if db.is_file():
             con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
             try:
@@ -136,16 +137,9 @@ def _preconditions(config: Any, assignment: str, students: Sequence[str] | None)
                 found = False
             finally:
                 con.close()
-    else:                      # another database: nbgrader's own look-up
-        from nbgrader.api import Gradebook, MissingEntry
-        with Gradebook(url, cd.course_id) as gb:
-            try:
-                found = bool(gb.find_assignment(assignment))
-            except MissingEntry:
-                found = False
-    if not found:
-        raise SystemExit(f"{assignment} is not in the gradebook: {fix}")
-    base = Path(cd.format_path(cd.submitted_directory, ".", "."))
+        if not found:
+            raise SystemExit(f"{assignment} is not in the gradebook {db}: {fix}")
+    base = Path(paths["submitted_directory"])
     present = {p.parent.name for p in base.glob(f"*/{assignment}") if p.is_dir()}
     if not present or students and not set(students) & present:
         who = "" if not students else f" by {', '.join(students)}"
@@ -300,8 +294,8 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
     """
     from .pipeline import course_root, load_config
     root = Path(root) if root else course_root()
+    _preconditions(root, overrides, assignment, students)
     cd_config = load_config(root, overrides)
-    _preconditions(cd_config, assignment, students)
 
     import warnings
 
