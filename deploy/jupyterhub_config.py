@@ -128,7 +128,10 @@ c.JupyterHub.services = [
 c.Spawner.default_url = "/lab"
 c.Spawner.cmd = [str(BIN / "jupyterhub-singleuser")]   # TLJH's and KubeSpawner's own win
 c.Spawner.environment = {
-    "JUPYTER_CONFIG_PATH": str(HERE / "etc" / "jupyter"),
+    # etc/students: no formgrader, course list or "create assignment" in a student's
+    # JupyterLab (nbgrader's advice for a hub), then the hub's nbgrader settings
+    "JUPYTER_CONFIG_PATH": os.pathsep.join([str(HERE / "etc" / "students"),
+                                            str(HERE / "etc" / "jupyter")]),
     "VRMATH_EXCHANGE_DIR": EXCHANGE,
     "VTK_DEFAULT_OPENGL_WINDOW": "vtkOSOpenGLRenderWindow",
 }

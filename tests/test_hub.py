@@ -348,6 +348,11 @@ def test_one_assignment_round_trip(hub):
         sessions[name] = s
         base = f"{hub.url}/user/{name}"
         hdr = xsrf(s, f"/user/{name}/")
+        # a student's JupyterLab has the Assignments tab but no formgrader tools
+        page = json.loads(re.search(r'id="jupyter-config-data"[^>]*>(.*?)</script>',
+                                    s.get(f"{base}/lab", timeout=60).text, re.S)[1])
+        assert {"@jupyter/nbgrader:formgrader", "@jupyter/nbgrader:create-assignment"} <= \
+            set(page["disabledExtensions"]), page["disabledExtensions"]
         # the Assignments tab: the course is found ("Error fetching courses!" before)
         courses = s.get(f"{base}/courses", timeout=60).json()
         assert courses == {"success": True, "value": [COURSE]}, courses
