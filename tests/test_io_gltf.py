@@ -178,3 +178,15 @@ def test_dqs_on_rigged_simple_stays_close_to_lbs(gltf_dir):
         lbs = scene.pose_mesh(node, t)
         dqs = scene.pose_mesh(node, t, method="dqs")
         assert np.abs(dqs - lbs).max() < 0.05 * np.ptp(lbs, axis=0).max()
+
+
+def test_unit_rotation_keys_agree_to_float32_rounding(gltf_dir, tmp_path):
+    """SimpleSkin's rotation keys are not unit (|q| = 1.0002 and 0.9997); vrmath normalises
+    them before slerp, VTK does not, which is the 4e-5 (of the model size) between the two
+    on that sample.  With the keys normalised in the file the two agree to 1e-6."""
+    d = Derived(gltf_dir / "SimpleSkin.gltf")
+    smp = d.doc["animations"][0]["samplers"][0]
+    q = d.raw(smp["output"]).astype(float)
+    assert np.abs(np.linalg.norm(q, axis=1) - 1).max() > 1e-4       # the sample's keys
+    smp["output"] = d.accessor((q / np.linalg.norm(q, axis=1, keepdims=True)).astype(np.float32))
+    assert assert_matches_vtk(d.write(tmp_path / "unit_keys.gltf")) < 1e-6
