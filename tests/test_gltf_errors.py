@@ -194,3 +194,15 @@ def test_evaluation_arguments(gltf_dir):
     with pytest.raises(ValueError, match="primitive must be in 0..0, got 1"):
         morph.pose_mesh(0, 0.0, primitive=1)
     assert morph.pose_mesh(0, np.float32(0.5)).shape == (3, 3)    # numpy scalars are fine
+
+
+def test_public_gltf_functions_are_documented_with_examples():
+    import inspect
+
+    from vrmath.gltf import reader, scene
+    for module in (reader, scene):
+        for name in module.__all__:
+            obj = getattr(module, name)
+            if inspect.isfunction(obj):
+                doc = inspect.getdoc(obj) or ""
+                assert "Examples" in doc and ">>>" in doc and "Returns" in doc, name
