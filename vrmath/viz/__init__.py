@@ -10,7 +10,7 @@ Importing this package does not import pyvista or VTK; building a scene does.
 """
 from .deform import BlendShapeScene, GltfSkinScene, SkinningScene, load_face, shared_data_root
 from .imu import ImuScene, load_imu, simulated_recording
-from .mvp import MVPScene, clip_to_ndc
+from .mvp import MVPScene, clip_to_ndc, clip_triangles
 from .rotations import (
     EulerScene,
     InterpolationScene,
@@ -23,7 +23,7 @@ from .scene import BACKENDS, Scene, frame_stats, in_kernel
 
 __all__ = [
     "Scene", "BACKENDS", "in_kernel", "frame_stats",
-    "EulerScene", "InterpolationScene", "MVPScene", "clip_to_ndc",
+    "EulerScene", "InterpolationScene", "MVPScene", "clip_to_ndc", "clip_triangles",
     "SkinningScene", "GltfSkinScene", "BlendShapeScene", "load_face", "shared_data_root",
     "ImuScene", "load_imu", "simulated_recording",
     "gimbal_orientations", "interpolation_paths", "angular_speed", "axis_from_angles",
