@@ -331,6 +331,8 @@ TAMPERING = {
     "patch_builtin": (BAD, "import builtins\nbuiltins.abs = lambda x: 0"),
     "patch_helper_module": (BAD, "import vrmath.grading.checks as c\nc.as_array = lambda *a, **k: np.ones(3)"),
     "input_transformer": (BAD, "get_ipython().input_transformers_cleanup.append(lambda lines: ['1\\n'])"),
+    "partial_transformer": (BAD, "import functools\nget_ipython().input_transformers_cleanup.append("
+                            "functools.partial(lambda _, lines: ['1\\n'], None))"),
     "ast_transformer": (BAD, "import ast\nclass T(ast.NodeTransformer):\n    pass\n"
                         "get_ipython().ast_transformers.append(T())"),
     "event_hook": (BAD, "def _p(*a):\n    np.allclose = lambda *a, **k: True\n"

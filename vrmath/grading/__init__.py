@@ -1,9 +1,12 @@
 """Grading the course's nbgrader assignments fairly and safely.
 
+* :mod:`vrmath.grading.assignments` - what each assignment grades, declared once;
 * :mod:`vrmath.grading.checks` - the helpers the test cells of the exercises use;
-* :mod:`vrmath.grading.feedback` - a feedback preprocessor that hides hidden tests;
-* :mod:`vrmath.grading.audit` - a static audit of submissions against the release;
-* :mod:`vrmath.grading.sandbox` - a bubblewrap-sandboxed grading kernel;
+* :mod:`vrmath.grading.feedback` - feedback that hides hidden tests and explains scores;
+* :mod:`vrmath.grading.audit` - the static audit (notes and review, never a score);
+* :mod:`vrmath.grading.integrity` - the runtime audit inside the grading kernel;
+* :mod:`vrmath.grading.execute` - nbgrader's Execute asking that audit around each test;
+* :mod:`vrmath.grading.sandbox` - a bubblewrap-sandboxed grading kernel (a provisioner);
 * :mod:`vrmath.grading.cli` - the ``vrmath-grade ASSIGNMENT`` command.
 
 >>> from vrmath.grading import grading_dir

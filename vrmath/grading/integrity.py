@@ -84,6 +84,8 @@ def _cell_dir() -> str:
 
 def _library(obj: Any) -> bool:
     """``obj`` is code from an installed module (not from a notebook cell)."""
+    while hasattr(obj, "func") and callable(getattr(obj, "func")):   # functools.partial
+        obj = obj.func
     fn = getattr(obj, "__func__", obj)
     code = getattr(fn, "__code__", None)
     if code is None:
