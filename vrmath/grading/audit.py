@@ -6,9 +6,10 @@ names the code mentions.  This module only reports what can be seen without runn
 anything, and none of it changes a score:
 
 * the cells nbgrader owns (locked text and code, test cells) that were deleted, edited,
-  unlocked, re-typed, stripped of their metadata or renamed: nbgrader restores them from
-  the release before grading (``OverwriteCells.add_missing_cells``), so these are
-  *notes*;
+  unlocked, re-typed, stripped of their metadata or renamed: nbgrader grades the source's
+  version of them instead (from the gradebook, which ``generate_assignment`` filled from
+  ``solutions/``, hidden tests included; ``OverwriteCells.add_missing_cells``), so these
+  are *notes*;
 * files next to the notebook that are not part of the release (``numpy.py``,
   ``sitecustomize.py``...): never copied into the grading sandbox; a Python module among
   them is listed *for review*;
@@ -125,16 +126,19 @@ def audit_notebook(release: Path, submitted: Path) -> list[Finding]:
             twin = next((c for c in sub.cells if c.source == rc.source), None)
             what = ("its nbgrader metadata was stripped or renamed" if twin is not None
                     else "it was deleted")
-            findings.append(Finding("note", gid, f"locked cell missing: {what}; restored for grading"))
+            findings.append(Finding("note", gid, f"locked cell missing: {what}; the source's "
+                                                 f"cell was graded"))
             continue
         smeta = sc.metadata.get("nbgrader", {})
         if sc.cell_type != rc.cell_type:
-            findings.append(Finding("note", gid, f"locked cell re-typed as {sc.cell_type}; restored"))
+            findings.append(Finding("note", gid, f"locked cell re-typed as {sc.cell_type}; the "
+                                                 f"source's cell was graded"))
         if sc.source != rc.source:
-            findings.append(Finding("note", gid, "locked cell edited; restored from the release"))
+            findings.append(Finding("note", gid, "locked cell edited; the source's cell was graded"))
         if not smeta.get("locked", False) or any(smeta.get(k) != meta.get(k)
                                                  for k in ("grade", "points", "solution")):
-            findings.append(Finding("note", gid, "locked cell's nbgrader metadata changed; restored"))
+            findings.append(Finding("note", gid, "locked cell's nbgrader metadata changed; the "
+                                                 "source's was used"))
     for n, c in enumerate(sub.cells):
         if c.cell_type != "code":
             continue
