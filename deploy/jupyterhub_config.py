@@ -135,7 +135,7 @@ c.Spawner.environment = {
     "VRMATH_EXCHANGE_DIR": EXCHANGE,
     "VTK_DEFAULT_OPENGL_WINDOW": "vtkOSOpenGLRenderWindow",
 }
-# A lecture kernel with a live scene holds about 0.6 GB, JupyterLab itself 0.13 GB
+# A lecture kernel with live scenes holds about 0.5 GB, JupyterLab itself 0.15 GB
 # (deploy/README.md, "Sizing"); spawners that can enforce it (systemd, Kubernetes) do.
 c.Spawner.mem_limit = env("VRMATH_MEM_LIMIT", "1.5G")
 c.Spawner.http_timeout = 120

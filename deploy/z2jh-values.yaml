@@ -41,7 +41,7 @@ singleuser:
     tag: TAG
   defaultUrl: /lab
   memory:
-    limit: 1.5G        # a lecture kernel with a scene ~0.6 GB + JupyterLab ~0.15 GB, and room
+    limit: 1.5G        # a lecture kernel with scenes ~0.5 GB + JupyterLab ~0.15 GB, and room
     guarantee: 0.8G
   cpu:
     limit: 2
@@ -49,8 +49,9 @@ singleuser:
   extraEnv:
     VRMATH_EXCHANGE_DIR: /srv/nbgrader/exchange
     VTK_DEFAULT_OPENGL_WINDOW: vtkOSOpenGLRenderWindow
-    # the image carries deploy/etc/jupyter/nbgrader_config.py here (postBuild copies it)
-    JUPYTER_CONFIG_PATH: /srv/vrmath/etc/jupyter
+    # the image's postBuild installed the hub's nbgrader settings (binder/jupyter/);
+    # one UID for everyone: the collect takes hand-ins by folder, not by owner
+    VRMATH_ACCOUNT_TEMPLATE: "{student}"
   storage:
     extraVolumes:
       - name: exchange

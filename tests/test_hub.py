@@ -244,16 +244,18 @@ def hub():
                             start_new_session=True)
     h.proc = proc
     try:
-        for _ in range(240):
+        # the hub is up once it has started its services (the formgrader is a JupyterLab)
+        deadline = time.monotonic() + 240
+        while True:
             try:
                 if requests.get(f"{h.url}/hub/api/", timeout=5).ok:
                     break
             except requests.ConnectionError:
                 pass
             assert proc.poll() is None, (base / "hub.log").read_text()[-4000:]
+            assert time.monotonic() < deadline, \
+                "hub did not start:\n" + (base / "hub.log").read_text()[-4000:]
             time.sleep(0.25)
-        else:
-            raise AssertionError("hub did not start:\n" + (base / "hub.log").read_text()[-4000:])
         yield h
     finally:
         os.killpg(proc.pid, 15)        # the hub stops the servers and services it started
@@ -301,9 +303,18 @@ def test_class_logs_in_at_once(hub):
     ts = sorted(times.values())
     p95 = ts[math.ceil(0.95 * len(ts)) - 1]
     rss = [server_rss_mb(hub, n) for n in STUDENTS]
+    hub_proc = psutil.Process(hub.proc.pid)
+    parts = {"hub": hub_proc.memory_info().rss}
+    for child in hub_proc.children(recursive=True):
+        cmd = " ".join(child.cmdline())
+        kind = ("proxy" if "configurable-http-proxy" in cmd else
+                "formgrader" if "singleuser" in cmd and child.uids().real == os.getuid() else None)
+        if kind:
+            parts[kind] = parts.get(kind, 0) + child.memory_info().rss
     print(f"\nhub: {len(ts)} students logged in at once; login to JupyterLab median "
           f"{ts[len(ts) // 2]:.1f} s, p95 {p95:.1f} s (target < 30 s), load "
-          f"{os.getloadavg()[0]:.1f}; an idle student server holds {sum(rss) / len(rss):.0f} MiB")
+          f"{os.getloadavg()[0]:.1f}; an idle student server holds {sum(rss) / len(rss):.0f} MiB; "
+          + ", ".join(f"{k} {v / 2**20:.0f} MiB" for k, v in parts.items()))
     assert len(ts) == len(STUDENTS)
 
 
