@@ -39,13 +39,25 @@ def best_ms(fn: Callable[[], object], repeats: int) -> float:
     return 1e3 * min(times)
 
 
-def roofline_ms(nbytes: int, repeats: int) -> float:
-    """Best time of ``np.add(a, b)`` on flat float64 arrays moving ``nbytes`` in all (two
-    thirds read, one third written into a new array, as an operation allocating its
-    result does)."""
+def roofline_op(nbytes: int) -> Callable[[], object]:
+    """``np.add(a, b)`` on flat float64 arrays moving ``nbytes`` in all: two thirds read,
+    one third written into a new array, as an operation that allocates its result."""
     m = max(1, nbytes // 24)
     a, b = np.ones(m), np.ones(m)
-    return best_ms(lambda: np.add(a, b), repeats)
+    return lambda: np.add(a, b)
+
+
+def interleaved_ms(fns: list[Callable[[], object]], repeats: int) -> list[float]:
+    """Best time of each function in ms, the functions called in turn ``repeats`` times."""
+    for f in fns:
+        f()  # warm-up: numba compiles (or loads its cache) on first call
+    best = [np.inf] * len(fns)
+    for _ in range(repeats):
+        for k, f in enumerate(fns):
+            t0 = time.perf_counter()
+            f()
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return [1e3 * b for b in best]
 
 
 def _threads() -> int:
@@ -112,8 +124,10 @@ def main() -> int:
     print("-" * len(head) + "-" * 30)
     ok = True
     for name, f_vm, f_sp, f_nq, nbytes, roof_target in rows:
-        t_vm, t_sp, t_nq = best_ms(f_vm, repeats), best_ms(f_sp, repeats), best_ms(f_nq, repeats)
-        t_roof = roofline_ms(n * nbytes, repeats)
+        # vrmath, numpy-quaternion and the roofline timed in turn, so that a burst of other
+        # work on the shared cores slows all three alike; scipy (slow) on its own
+        t_vm, t_nq, t_roof = interleaved_ms([f_vm, f_nq, roofline_op(n * nbytes)], 3 * repeats)
+        t_sp = best_ms(f_sp, max(2, repeats // 2))
         r_sp, r_nq, r_roof = t_sp / t_vm, t_nq / t_vm, t_roof / t_vm
         met = r_sp > 1.0 and r_nq >= 1.0 and (roof_target is None or r_roof >= roof_target)
         ok &= met

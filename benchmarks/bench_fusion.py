@@ -10,9 +10,12 @@ inclination RMSE in degrees over the movement phase and the samples per second o
 * ``ahrs`` Madgwick (default gain),
 
 each with its speed as a ratio against vqf measured in the same run, and then checks the
-targets of issue 3: the robust filter beats Madgwick and imufusion on every trial, stays
-within 1.5x of VQF 6D and under 2 degrees; the complementary filter runs at >= 4 M
-samples/s.  The process is pinned to one CPU core.
+targets of issues 3 and 12: the robust filter beats Madgwick and imufusion on every trial,
+stays under 2 degrees and within 1.25x of VQF 6D **without tuning on the trial**: a
+leave-one-trial-out run (:func:`leave_one_trial_out`) chooses the filter's two time
+constants from :data:`GRID` on the other trials and scores them on the one left out.
+The same rule on all the trials gives :data:`vrmath.fusion.ROBUST_DEFAULTS`.  The
+complementary filter runs at >= 4 M samples/s.  The process is pinned to one CPU core.
 
     python benchmarks/bench_fusion.py            # the four shared trials, in full
     python benchmarks/bench_fusion.py --quick    # one trial, 15,000 samples: a smoke run
@@ -94,6 +97,38 @@ METHODS: list[tuple[str, Callable[[F.ImuRecording], np.ndarray], int]] = [
 ]
 
 
+#: The values the robust filter's two free time constants are chosen from (seconds); the
+#: rest thresholds are the usual ones and not chosen.  ``tau_motion`` stays at least ten
+#: times ``tau_acc``, so that the bias loop is well damped (see the filter's docstring).
+GRID = [(ta, tm) for ta in (2.0, 3.0, 4.0, 5.0, 6.0, 8.0) for tm in (25.0, 50.0, 100.0, math.inf)
+        if tm >= 10.0 * ta]
+
+
+def choose(ratio: dict[tuple[float, float], dict[str, float]], trials: list[str]):
+    """The grid point with the smallest worst ratio RMSE / VQF's RMSE over ``trials``
+    (ties: the smaller mean ratio, then the first in :data:`GRID`)."""
+    return min(GRID, key=lambda p: (round(max(ratio[p][t] for t in trials), 6),
+                                    round(sum(ratio[p][t] for t in trials), 6)))
+
+
+def leave_one_trial_out(recs: dict[str, F.ImuRecording], vqf_rmse: dict[str, float]):
+    """For each trial, the parameters :func:`choose` picks on the *other* trials, and the
+    robust filter's RMSE with them on this one: a score without tuning on the trial."""
+    ratio: dict[tuple[float, float], dict[str, float]] = {}
+    for ta, tm in GRID:
+        ratio[(ta, tm)] = {}
+        for name, rec in recs.items():
+            q = F.robust_complementary_filter(rec.gyro, rec.accel, rec.dt, tau_acc=ta,
+                                              tau_motion=tm)
+            ratio[(ta, tm)][name] = math.degrees(
+                F.rmse(F.inclination_error(q, rec.orientation), rec.movement)) / vqf_rmse[name]
+    held = {}
+    for name in recs:
+        p = choose(ratio, [t for t in recs if t != name])
+        held[name] = (p, ratio[p][name] * vqf_rmse[name])
+    return held, choose(ratio, list(recs))
+
+
 def run(fn: Callable[[F.ImuRecording], np.ndarray], rec: F.ImuRecording,
         repeats: int) -> tuple[np.ndarray, float]:
     q = fn(rec)  # warm-up: numba compiles or loads its cache on the first call
@@ -116,12 +151,14 @@ def main() -> int:
 
     names = TRIALS[:1] if args.quick else TRIALS
     results: dict[str, dict[str, tuple[float, float]]] = {}
+    recs: dict[str, F.ImuRecording] = {}
     for name in names:
         rec = datasets.load_broad_trial(trial_path(name))
         if args.quick:
             n = 15_000
             rec = rec._replace(gyro=rec.gyro[:n], accel=rec.accel[:n],
                                orientation=rec.orientation[:n], movement=rec.movement[:n])
+        recs[name] = rec
         rows = {}
         for label, fn, repeats in METHODS:
             q, speed = run(fn, rec, 1 if args.quick else repeats)
@@ -135,14 +172,32 @@ def main() -> int:
         for label, (err, speed) in rows.items():
             print(f"{label:<22} {err:>17.3f} {speed:>12,.0f} {speed / ref:>12.2f}")
 
-    print("\ntargets (issue 3)")
+    vqf_rmse = {name: rows["vqf VQF 6D"][0] for name, rows in results.items()}
     ok = True
+    if len(recs) > 1:
+        held, on_all = leave_one_trial_out(recs, vqf_rmse)
+        print("\nrobust filter, leave one trial out: (tau_acc, tau_motion) chosen from GRID on "
+              "the other trials (smallest worst RMSE / VQF), scored on this one")
+        print(f"{'trial':<36} {'chosen':>14} {'RMSE (deg)':>11} {'VQF 6D':>8} {'ratio':>7}")
+        for name, ((ta, tm), err) in held.items():
+            r = err / vqf_rmse[name]
+            good = r <= 1.25
+            ok &= good
+            print(f"{name:<36} {f'({ta:g}, {tm:g})':>14} {err:>11.3f} {vqf_rmse[name]:>8.3f} "
+                  f"{r:>7.2f}  <= 1.25: {'met' if good else 'NOT MET'}")
+        chosen = dict(tau_acc=on_all[0], tau_motion=on_all[1])
+        same = all(F.ROBUST_DEFAULTS[k] == v for k, v in chosen.items())
+        print(f"the same rule on all {len(recs)} trials: {chosen}; ROBUST_DEFAULTS "
+              f"{'agree' if same else 'DIFFER: ' + str(F.ROBUST_DEFAULTS)}")
+        ok &= same
+
+    print("\ntargets (issues 3 and 12)")
     for name, rows in results.items():
         mine = rows["vrmath robust"][0]
         checks = [
             ("beats ahrs Madgwick", mine < rows["ahrs Madgwick"][0]),
             ("beats imufusion", mine < rows["imufusion"][0]),
-            ("within 1.5x of VQF 6D", mine <= 1.5 * rows["vqf VQF 6D"][0]),
+            ("within 1.25x of VQF 6D", mine <= 1.25 * rows["vqf VQF 6D"][0]),
             ("under 2 deg", mine < 2.0),
         ]
         for what, good in checks:

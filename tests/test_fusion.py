@@ -489,7 +489,9 @@ def test_kernels_run_the_same_as_plain_python():
     F._integrate_kernel.py_func(rec.gyro, d, q0, out_py)
     np.testing.assert_allclose(out_jit, out_py, atol=1e-13)
     q_jit, b_jit = F.robust_complementary_filter(rec.gyro, rec.accel, rec.dt, return_bias=True)
-    params = np.array([4.0, 50.0, 2.0, 0.035, 0.5, 1.5, 0.5, 0.0, 0.0, 0.0])
+    D = F.ROBUST_DEFAULTS
+    params = np.array([D["tau_acc"], D["tau_motion"], D["tau_bias"], D["rest_gyro"],
+                       D["rest_acc"], D["rest_time"], 0.5, 0.0, 0.0, 0.0])
     b_py = np.empty((300, 3))
     qi = vrmath.quat_conjugate(vrmath.quat_exp(rec.gyro[0] * rec.dt))
     F._robust_kernel.py_func(rec.gyro, rec.accel, d, q0, qi, params, out_py, b_py)

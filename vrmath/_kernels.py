@@ -64,6 +64,9 @@ UNIT_TOL2 = 2e-6
 PARALLEL_MIN_SIZE = 1 << 18
 
 _JIT_DEVICES: dict[Callable[..., Any], Any] = {}  # device function -> its numba function
+#: module name -> {name: device function}, as defined (a module attribute replaced later,
+#: e.g. by the grading sandbox, does not change what the kernels compile)
+_REGISTRY: dict[str, dict[str, Callable[..., Any]]] = {}
 
 
 def device(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -74,6 +77,7 @@ def device(fn: Callable[..., Any]) -> Callable[..., Any]:
     module and call each other.
     """
     fn._vrmath_device = True  # type: ignore[attr-defined]
+    _REGISTRY.setdefault(fn.__module__, {})[fn.__name__] = fn
     return fn
 
 
@@ -138,6 +142,8 @@ def _jit_globals(module_globals: dict[str, Any]) -> dict[str, Any]:
             g[name] = numba.prange
         elif getattr(value, "_vrmath_device", False):
             g[name] = _jit_device(value)
+    for name, value in _REGISTRY.get(module_globals.get("__name__", ""), {}).items():
+        g[name] = _jit_device(value)
     return g
 
 

@@ -32,7 +32,6 @@ then skins frame after frame; the two functions build one per call.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -43,7 +42,7 @@ from ._kernels import (BAD_INDEX, BAD_WEIGHT_SUM, NEGATIVE_WEIGHT, NONFINITE, OK
                        dq_point, kernel, merge, prange, put3, qrot, row3, unit3)
 from ._validate import as_float_array, check_finite, check_unit
 from .dualquat import _dq, dq_from_rt
-from .quaternion import quat_from_matrix, quat_identity, quat_to_matrix
+from .quaternion import quat_from_matrix, quat_to_matrix
 
 __all__ = [
     "SparseWeights",
@@ -59,9 +58,6 @@ __all__ = [
     "bind_pose",
     "skinning_transforms",
     "rigid_bone_dual_quaternions",
-    "TwoBoneArm",
-    "two_bone_arm",
-    "candy_wrapper_table",
     "WEIGHT_SUM_TOL",
     "RIGID_TOL",
 ]
@@ -622,9 +618,9 @@ def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragm
     """DQS: q = sum_k s_k w_k q_k, s_k = sign(q_k . q_dominant), made unit, applied to p.
 
     Over blocks of vertices in two passes: the first gathers each vertex's bones and
-    sums them (branchy: weights are checked on the way) into eight scratch columns, the
-    second normalises the blends and moves the points, a loop without gathers or
-    branches that the compiler vectorises.
+    sums them (branchy: weights are checked on the way) into scratch columns, the second
+    normalises the blends and moves the points, a loop over local columns without
+    gathers or branches that the compiler vectorises.
     """
     n_bones = Q.shape[0]
     n_vertices = P.shape[0]
@@ -633,7 +629,8 @@ def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragm
     status = np.zeros(nc, np.int64)
     for c in prange(nc):
         first, last = chunk(c, nc, nb)
-        S = np.empty((8, _BLOCK))
+        S = np.empty((11, _BLOCK))   # per vertex: the blend (8) and the rest position (3)
+        O = np.empty((3, _BLOCK))    # the moved positions
         for blk in range(first, last):
             s0 = blk * _BLOCK
             n = min(_BLOCK, n_vertices - s0)
@@ -676,11 +673,14 @@ def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragm
                 for j in range(4):
                     S[j, i] = r[j]
                     S[4 + j, i] = e[j]
+                for j in range(3):
+                    S[8 + j, i] = P[v, j]
             if bad != OK:
                 status[c] = bad
                 break
             for i in range(n):
-                # unit dual quaternion: |real| = 1 and dual orthogonal to real
+                # unit dual quaternion: |real| = 1 and dual orthogonal to real; then the
+                # point map (local columns in and out: the compiler vectorises this loop)
                 r = (S[0, i], S[1, i], S[2, i], S[3, i])
                 inv = 1.0 / math.sqrt(dot4(r, r))
                 r = (r[0] * inv, r[1] * inv, r[2] * inv, r[3] * inv)
@@ -688,8 +688,17 @@ def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragm
                 along = dot4(r, e)
                 e = (e[0] - along * r[0], e[1] - along * r[1], e[2] - along * r[2],
                      e[3] - along * r[3])
-                put3(out_p, s0 + i, dq_point(r, e, row3(P, s0 + i)))
-                if with_normals:
+                u = dq_point(r, e, (S[8, i], S[9, i], S[10, i]))
+                O[0, i] = u[0]
+                O[1, i] = u[1]
+                O[2, i] = u[2]
+            for i in range(n):
+                put3(out_p, s0 + i, (O[0, i], O[1, i], O[2, i]))
+            if with_normals:
+                for i in range(n):
+                    r = (S[0, i], S[1, i], S[2, i], S[3, i])
+                    inv = 1.0 / math.sqrt(dot4(r, r))
+                    r = (r[0] * inv, r[1] * inv, r[2] * inv, r[3] * inv)
                     put3(out_n, s0 + i, qrot(r, row3(N, s0 + i), 1.0))
     return merge(status)
 
@@ -1039,211 +1048,13 @@ def skinning_method(method: str) -> SkinningMethod:
     return m
 
 
-# --------------------------------------------------------------------------------------
-# the lecture's arm
-# --------------------------------------------------------------------------------------
-@dataclass
-class TwoBoneArm:
-    """A capped cylinder along ``+X`` skinned to an upper arm and a forearm.
+def __getattr__(name: str):
+    """Course material that moved to :mod:`vrmath.course` (ps5 and lecture 06 import them from here).
 
-    Bone 0 (upper arm) has its origin at the shoulder ``(0, 0, 0)``; bone 1 (forearm) is
-    its child with origin at the elbow ``(upper_length, 0, 0)``.  Both bones' local
-    frames are aligned with the model frame in the rest pose, so a rotation about
-    ``+X`` twists the forearm about its own axis and one about ``+Z`` bends the elbow.
-
-    Attributes
-    ----------
-    vertices : ndarray (V, 3)
-        Rest positions.
-    faces : ndarray (F, 3)
-        Triangles, counter-clockwise seen from outside (outward normals).
-    normals : ndarray (V, 3)
-        Rest unit normals.
-    weights : ndarray (V, 2)
-        Dense weights; the forearm's weight rises smoothly from 0 to 1 across
-        ``[upper_length - blend, upper_length + blend]`` and is exactly 0.5 at the elbow.
-    ring_x : ndarray (R,)
-        The x coordinate of every ring of vertices (the elbow is one of them).
+    Looked up on first use, not imported with this module: :mod:`vrmath.course` is built
+    on this module, so importing it here would run the two imports into each other.
     """
-
-    vertices: FloatArray
-    faces: NDArray[np.int64]
-    normals: FloatArray
-    weights: FloatArray
-    ring_x: FloatArray
-    radius: float
-    upper_length: float
-    fore_length: float
-    blend: float
-    n_around: int
-    parents: NDArray[np.int64] = field(default_factory=lambda: np.array([-1, 0]))
-
-    @property
-    def rest_translations(self) -> FloatArray:
-        """Local bone offsets ``(2, 3)``: the shoulder at the origin, the elbow on ``+X``."""
-        return np.array([[0.0, 0.0, 0.0], [self.upper_length, 0.0, 0.0]])
-
-    @property
-    def inverse_bind(self) -> FloatArray:
-        """``M_i^-1`` of the rest pose, shape ``(2, 4, 4)``."""
-        return bind_pose(self.parents, quat_identity(2), self.rest_translations)[1]
-
-    @property
-    def elbow_ring(self) -> NDArray[np.int64]:
-        """Indices of the ring of vertices at the elbow (weights exactly 50/50)."""
-        r = int(np.argmin(np.abs(self.ring_x - self.upper_length)))
-        return np.arange(r * self.n_around, (r + 1) * self.n_around)
-
-    def bone_transforms(self, shoulder: ArrayLike = (1.0, 0.0, 0.0, 0.0),
-                        elbow: ArrayLike = (1.0, 0.0, 0.0, 0.0)) -> FloatArray:
-        """Skinning matrices ``(..., 2, 4, 4)`` for local joint rotations.
-
-        Parameters
-        ----------
-        shoulder, elbow : array_like, shape (..., 4)
-            Local unit quaternions of the upper arm (about the shoulder) and of the
-            forearm relative to the upper arm (about the elbow).
-        """
-        s = as_float_array(shoulder, "shoulder", last=4)
-        e = as_float_array(elbow, "elbow", last=4)
-        lead = np.broadcast_shapes(s.shape[:-1], e.shape[:-1])
-        q = np.stack([np.broadcast_to(s, lead + (4,)), np.broadcast_to(e, lead + (4,))], -2)
-        G = forward_kinematics(self.parents, q, self.rest_translations)
-        return skinning_transforms(G, self.inverse_bind)
-
-
-def _smoothstep(u: FloatArray) -> FloatArray:
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * (3.0 - 2.0 * u)
-
-
-def two_bone_arm(radius: float = 0.05, upper_length: float = 0.3, fore_length: float = 0.3,
-                 *, n_around: int = 64, n_along: int = 160,
-                 blend: float | None = None) -> TwoBoneArm:
-    """The lecture's arm: a capped cylinder with smooth weights across the elbow.
-
-    Parameters
-    ----------
-    radius : float
-        Cylinder radius (metres in the lecture scenes).
-    upper_length, fore_length : float
-        Lengths of the upper arm and the forearm along ``+X``.
-    n_around : int
-        Vertices per ring (at least 3).
-    n_along : int
-        Number of ring intervals along the whole arm (at least 2); the rings are
-        placed so that one lies exactly at the elbow.
-    blend : float, optional
-        Half-width of the region where the weights change, default ``2 * radius``
-        (capped to the shorter bone).
-
-    Returns
-    -------
-    TwoBoneArm
-
-    Examples
-    --------
-    >>> arm = two_bone_arm(n_around=8, n_along=4)
-    >>> arm.vertices.shape, arm.weights[arm.elbow_ring].tolist()[0]
-    ((42, 3), [0.5, 0.5])
-    """
-    for nm, val in (("radius", radius), ("upper_length", upper_length),
-                    ("fore_length", fore_length)):
-        if not (np.isfinite(val) and val > 0):
-            raise ValueError(f"{nm} must be a positive length, got {val!r}")
-    if int(n_around) != n_around or n_around < 3:
-        raise ValueError(f"n_around must be an integer >= 3, got {n_around!r}")
-    if int(n_along) != n_along or n_along < 2:
-        raise ValueError(f"n_along must be an integer >= 2, got {n_along!r}")
-    n_around, n_along = int(n_around), int(n_along)
-    if blend is None:
-        blend = min(2.0 * radius, upper_length, fore_length)
-    if not (np.isfinite(blend) and 0 < blend <= min(upper_length, fore_length)):
-        raise ValueError(
-            f"blend must be in (0, min(upper_length, fore_length)] = (0, "
-            f"{min(upper_length, fore_length)}], got {blend!r}"
-        )
-    total = upper_length + fore_length
-    n_up = max(1, int(round(n_along * upper_length / total)))
-    n_fore = max(1, n_along - n_up)
-    ring_x = np.concatenate([np.linspace(0.0, upper_length, n_up + 1),
-                             np.linspace(upper_length, total, n_fore + 1)[1:]])
-    phi = 2.0 * np.pi * np.arange(n_around) / n_around
-    ring = np.stack([np.cos(phi), np.sin(phi)], axis=1)
-    R = len(ring_x)
-    side = np.zeros((R, n_around, 3))
-    side[:, :, 0] = ring_x[:, None]
-    side[:, :, 1:] = radius * ring[None]
-    verts = np.concatenate([side.reshape(-1, 3), [[0.0, 0.0, 0.0], [total, 0.0, 0.0]]])
-    normals = np.zeros_like(verts)
-    normals[: R * n_around, 1:] = np.tile(ring, (R, 1))
-    normals[-2] = [-1.0, 0.0, 0.0]
-    normals[-1] = [1.0, 0.0, 0.0]
-    faces = []
-    a = np.arange(n_around)
-    b = (a + 1) % n_around
-    for r in range(R - 1):
-        i0, i1 = r * n_around, (r + 1) * n_around
-        # counter-clockwise seen from outside: the side's outward normal is radial
-        faces.append(np.stack([i0 + a, i0 + b, i1 + b], axis=1))
-        faces.append(np.stack([i0 + a, i1 + b, i1 + a], axis=1))
-    c0, c1 = len(verts) - 2, len(verts) - 1
-    last = (R - 1) * n_around
-    faces.append(np.stack([np.full(n_around, c0), b, a], axis=1))
-    faces.append(np.stack([np.full(n_around, c1), last + a, last + b], axis=1))
-    faces = np.concatenate(faces).astype(np.int64)
-    w1 = _smoothstep((verts[:, 0] - (upper_length - blend)) / (2.0 * blend))
-    weights = np.stack([1.0 - w1, w1], axis=1)
-    return TwoBoneArm(verts, faces, normals, weights, ring_x, float(radius),
-                      float(upper_length), float(fore_length), float(blend), n_around)
-
-
-def candy_wrapper_table(thetas: ArrayLike | None = None,
-                        arm: TwoBoneArm | None = None) -> dict[str, FloatArray]:
-    """Radius and volume of the twisted arm, LBS against DQS (the candy-wrapper numbers).
-
-    The forearm of ``arm`` is twisted about its own axis by each angle ``theta``; for
-    both methods the table gives the mean distance of the elbow ring from the axis
-    divided by the rest radius, and the enclosed volume divided by the rest volume.
-    LBS's elbow ratio is ``cos(theta / 2)``; DQS's stays 1.
-
-    Parameters
-    ----------
-    thetas : array_like, shape (n,), optional
-        Twist angles in radians, default 0 to 179 degrees in steps of 15 and 179.
-    arm : TwoBoneArm, optional
-        Default :func:`two_bone_arm` with its default resolution.
-
-    Returns
-    -------
-    dict of ndarray (n,)
-        ``theta`` (radians), ``theta_deg`` (degrees, for display), ``lbs_radius``,
-        ``dqs_radius``, ``lbs_volume``, ``dqs_volume`` (ratios to the rest pose).
-
-    Examples
-    --------
-    >>> tab = candy_wrapper_table(np.radians([0, 90]), two_bone_arm(n_around=16, n_along=8))
-    >>> tab["lbs_radius"].round(6).tolist(), tab["dqs_radius"].round(6).tolist()
-    ([1.0, 0.707107], [1.0, 1.0])
-    """
-    from .meshes import mesh_volume
-
-    if thetas is None:
-        thetas = np.radians(np.r_[np.arange(0.0, 179.0, 15.0), 179.0])
-    th = as_float_array(thetas, "thetas")
-    check_finite(th, "thetas")
-    th = np.atleast_1d(th)
-    if th.ndim != 1:
-        raise ValueError(f"thetas must be a 1-D array of angles, got shape {th.shape}")
-    arm = two_bone_arm() if arm is None else arm
-    v0 = mesh_volume(arm.vertices, arm.faces)
-    ring = arm.elbow_ring
-    res = {f"{m}_{k}": np.empty(len(th)) for m in SKINNING_METHODS for k in ("radius", "volume")}
-    half = np.stack([np.cos(th / 2), np.sin(th / 2), 0 * th, 0 * th], axis=1)
-    for n, q in enumerate(half):
-        T = arm.bone_transforms(elbow=q)
-        for method, m in SKINNING_METHODS.items():
-            p = m.function(arm.vertices, arm.weights, T)
-            res[f"{method}_radius"][n] = np.linalg.norm(p[ring, 1:], axis=1).mean() / arm.radius
-            res[f"{method}_volume"][n] = mesh_volume(p, arm.faces) / v0
-    return {"theta": th, "theta_deg": np.degrees(th), **res}
+    if name in ('candy_wrapper_table', 'two_bone_arm'):
+        from . import course  # course material, see vrmath.course
+        return getattr(course, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
