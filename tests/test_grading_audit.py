@@ -215,6 +215,8 @@ def test_sandbox_vrmath_withholds_exactly_the_declared_surface(assignment, tmp_p
     import json
     import os
     graded = surface(assignment)
+    src = REPO / "vrmath"
+    before = {py: py.stat() for py in src.rglob("*.py")}    # others may edit vrmath meanwhile
     dest = withheld_vrmath(tmp_path / "copy" / "vrmath", graded)
     env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONDONTWRITEBYTECODE="1")
     runs = {}
@@ -226,9 +228,10 @@ def test_sandbox_vrmath_withholds_exactly_the_declared_surface(assignment, tmp_p
         runs[where] = {tuple(x) for x in json.loads(out.stdout)}
     broken = runs[dest.parent] - runs[REPO]
     assert not broken, f"kept functions broken by withholding: {sorted(broken)[:5]}"
-    src = REPO / "vrmath"
-    for py in src.rglob("*.py"):
+    for py, st in before.items():
         copy = dest / py.relative_to(src)
+        if not py.exists() or py.stat().st_mtime_ns != st.st_mtime_ns:
+            continue                                    # edited while the test ran
         assert copy.stat().st_mtime_ns == py.stat().st_mtime_ns, copy
         if "@kernel" in py.read_text() and copy.read_text() != py.read_text():
             assert copy.stat().st_size == py.stat().st_size, f"{copy}: numba's cache would be stale"
@@ -441,3 +444,39 @@ def test_no_submissions_is_reported(tmp_path, monkeypatch):
     from vrmath.grading.cli import main
     with pytest.raises(SystemExit, match="no submissions of ps1_quaternions"):
         main(["ps1_quaternions", "--quiet"])
+
+
+@pytest.mark.parametrize("assignment", ["ps1_quaternions", "ps5_skinning"])
+def test_kernel_building_blocks_serve_vrmath_only(assignment, tmp_path):
+    """A scalar building block of the kernels that the graded functions use and an ungraded
+    one shares (a quaternion product) is refused to a notebook but still serves vrmath's
+    own code, kernels run as Python included."""
+    import json
+    import os
+    graded = surface(assignment)
+    guarded = graded.guarded()
+    assert guarded, f"nothing shared in {assignment}?"
+    dest = withheld_vrmath(tmp_path / "copy" / "vrmath", graded)
+    code = textwrap.dedent(f"""
+        import importlib, sys
+        sys.path.insert(0, {str(dest.parent)!r})
+        import numpy as np, vrmath
+        from vrmath.grading.integrity import WithheldError
+        refused = 0
+        for module, names in {json.dumps(guarded)}.items():
+            mod = importlib.import_module(module)
+            for n in names:
+                try:
+                    getattr(mod, n)(None)
+                except WithheldError:
+                    refused += 1
+                except Exception:
+                    pass
+        # vrmath's own functions that use them still work
+        q = vrmath.quat_normalize(np.array([[1.0, 2, 3, 4]]))
+        print(refused, bool(np.isclose(np.linalg.norm(q), 1)), bool(np.allclose(vrmath.nlerp(q, q, 0.5), q)))
+    """)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
+    n = sum(len(v) for v in guarded.values())
+    assert out.stdout.split() == [str(n), "True", "True"], out.stdout + out.stderr[-2000:]

@@ -78,6 +78,23 @@ class GradedSurface:
             self._cache["withheld"] = {m: tuple(n) for m, n in out.items()}
         return self._cache["withheld"]
 
+    def guarded(self) -> dict[str, tuple[str, ...]]:
+        """``{module: (names,)}`` of the scalar building blocks of vrmath's kernels
+        (``@device`` functions such as a quaternion product) that the graded functions
+        reach but an ungraded one shares, so that :meth:`withheld` keeps them: the sandbox
+        replaces these module attributes by stand-ins that serve vrmath's own code and
+        refuse a notebook's (the kernels compile them from their own registry)."""
+        if "guarded" not in self._cache:
+            withheld = {f"{m}.{n}" for m, names in self.withheld().items() for n in names}
+            reached = _closure(self.objects().values())
+            out: dict[str, list[str]] = {}
+            for key, obj in sorted(reached.items()):
+                if getattr(obj, "_vrmath_device", False) and key not in withheld:
+                    module, _, name = key.rpartition(".")
+                    out.setdefault(module, []).append(name)
+            self._cache["guarded"] = {m: tuple(n) for m, n in out.items()}
+        return self._cache["guarded"]
+
     def withheld_names(self) -> set[str]:
         """The bare names of :meth:`withheld` (for messages and quick look-ups)."""
         return {n for names in self.withheld().values() for n in names}

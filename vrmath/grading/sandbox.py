@@ -53,7 +53,7 @@ from jupyter_core.utils import run_sync
 from nbclient.util import run_hook
 from traitlets import Float, Int, List, Unicode, default
 
-from .assignments import GradedSurface
+from .assignments import _SEARCH, GradedSurface
 from .execute import GuardedExecute, defined_names
 
 __all__ = ["SandboxKernelManager", "SandboxExecute", "KernelPool", "LaunchBudget", "active_pool",
@@ -132,6 +132,18 @@ def withheld_vrmath(dest: Path, graded: GradedSurface) -> Path:
         st = py.stat()
         py.write_text(_withhold_source(py.read_text(), set(names), module))
         os.utime(py, ns=(st.st_atime_ns, st.st_mtime_ns))
+    guarded = graded.guarded()
+    if guarded:   # kernels' building blocks shared with ungraded functions: served to vrmath only
+        init = dest / "__init__.py"
+        st = init.stat()
+        init.write_text(init.read_text() + f"""
+
+{_NOTICE}
+from .grading.integrity import guard_attributes as _grading_guard
+_grading_guard({ {m: list(n) for m, n in guarded.items()}!r}, {list(_SEARCH)!r})
+del _grading_guard
+""")
+        os.utime(init, ns=(st.st_atime_ns, st.st_mtime_ns))
     return dest
 
 
@@ -148,12 +160,11 @@ def warm_numba_cache(cache: Path) -> Path:
 
 
 def cache_root() -> Path:
-    """Where the grading command keeps what it can reuse between runs:
-    ``$VRMATH_CACHE_DIR``, else ``$XDG_CACHE_HOME/vrmath``, else ``~/.cache/vrmath``."""
-    env = os.environ.get("VRMATH_CACHE_DIR")
-    if env:
-        return Path(env)
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vrmath"
+    """Where the grading command keeps what it can reuse between runs: vrmath's one cache
+    folder, :func:`vrmath.datasets.cache_dir` (``$VRMATH_CACHE_DIR``, else
+    ``$XDG_CACHE_HOME/vrmath``, else ``~/.cache/vrmath``)."""
+    from ..datasets import cache_dir
+    return cache_dir()
 
 
 def kept_numba_cache(root: Path | None = None) -> Path:
