@@ -20,7 +20,7 @@ from vrmath.grading.pipeline import nbgrader_api
 
 from .submissions import REPO, Case
 
-TIMEOUT = 5   # seconds per cell: generous for real cells on a busy machine
+TIMEOUT = 10  # seconds per cell: a first numba call loading its cache took 5 s at load 14 on 2 cores
 
 
 def overrides(grading: Path) -> Config:
