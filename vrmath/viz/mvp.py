@@ -246,12 +246,14 @@ class MVPScene(_RigidScene):
         self.aspect = (window_size[0] / 2) / window_size[1]
         self.near, self.far, self.frustum_depth = float(near), float(far), float(frustum_depth)
         self._model_fn: dict[str, Any] = {}
+        self._default_models: dict[str, NDArray[np.float64]] = {}
         self._view: Any = None
         self._projection: Any = None
         self._set_matrices(model, view, projection)
 
         self.models: dict[str, NDArray[np.float64]] = {}
         self.local: dict[str, NDArray[np.float64]] = {}
+        self._local_h: dict[str, NDArray[np.float64]] = {}
         self._tris: dict[str, NDArray[np.int64]] = {}
         self._rgb: dict[str, NDArray[np.uint8] | None] = {}
         self.subplot(0, 0)
@@ -339,7 +341,9 @@ class MVPScene(_RigidScene):
         _, _, pos, yaw, size = next(o for o in WORLD_OBJECTS if o[0] == name)
         given = self._model_fn.get(name)
         if given is None:
-            return model_matrix(pos, yaw, size)
+            if name not in self._default_models:      # it never changes: build it once
+                self._default_models[name] = model_matrix(pos, yaw, size)
+            return self._default_models[name]
         if callable(given):
             return _matrix(given(np.array(pos, dtype=np.float64), float(yaw), float(size)),
                            f"model({name!r} ...)")
@@ -373,8 +377,13 @@ class MVPScene(_RigidScene):
     def clip(self, name: str) -> NDArray[np.float64]:
         """Clip-space coordinates ``(n, 4)`` of an object's vertices."""
         _, V, P = self.matrices()
-        p = self.local[name]
-        return np.c_[p, np.ones(len(p))] @ (P @ V @ self._model(name)).T
+        return self._clip(name, P @ V @ self._model(name))
+
+    def _clip(self, name: str, pvm: NDArray[np.float64]) -> NDArray[np.float64]:
+        if name not in self._local_h:
+            p = self.local[name]
+            self._local_h[name] = np.c_[p, np.ones(len(p))]    # homogeneous, once
+        return self._local_h[name] @ pvm.T
 
     def ndc(self, name: str) -> NDArray[np.float64]:
         """Normalised device coordinates ``(n, 3)`` of an object's vertices (unclipped)."""
@@ -388,6 +397,10 @@ class MVPScene(_RigidScene):
         volume's edges, when the far plane is further than that.
         """
         _, V, P = self.matrices()
+        return self._view_volume(V, P, depth)
+
+    def _view_volume(self, V: NDArray[np.float64], P: NDArray[np.float64],
+                     depth: float | None = None) -> NDArray[np.float64]:
         try:
             inv = np.linalg.inv(P @ V)
         except np.linalg.LinAlgError:
@@ -409,17 +422,19 @@ class MVPScene(_RigidScene):
         return clip_triangles(self.clip(name), self._tris[name])
 
     def apply(self) -> None:
-        eye = self.eye()
+        # the matrices once per frame (a student's functions are called once, too)
+        eye, V, P = self.matrices()
+        PV = P @ V
         for name in self.local:
             self.models[name] = M = self._model(name)
             self.update(name, self._apply(M, self.local[name]))
-        self.update("frustum", self.view_volume())
+        self.update("frustum", self._view_volume(V, P))
         self.pose("eye", [1.0, 0.0, 0.0, 0.0], eye)
         self._eye_label.points[:] = eye + [0.0, 0.25, 0.0]
         self._eye_label.Modified()
         inside = 0
         for name in self.local:
-            clip = self.clip(name)
+            clip = self._clip(name, PV @ self.models[name])
             inside += int(np.all(np.abs(clip[:, :3]) <= clip[:, 3:4]))
             pts, polys, parent = clip_triangles(clip, self._tris[name])
             if not polys:
@@ -429,7 +444,10 @@ class MVPScene(_RigidScene):
             mesh = self.meshes[f"ndc {name}"]
             # Depth: NDC z runs from -1 (near) to +1 (far); nearer must be drawn on top.
             mesh.points = np.c_[ndc[:, 0], ndc[:, 1], -ndc[:, 2]]
-            mesh.faces = np.hstack([np.r_[len(p), p] for p in polys]).astype(np.int64)
+            # VTK's cell array [n0, i, j, k, n1, ...], built without a Python loop
+            sizes = np.fromiter((len(p) for p in polys), np.int64, len(polys))
+            starts = np.r_[0, np.cumsum(sizes)[:-1]]
+            mesh.faces = np.insert(np.concatenate(polys).astype(np.int64), starts, sizes)
             if self._rgb[name] is not None:
                 mesh.cell_data["rgb"] = self._rgb[name][parent]
         self.set_readout("info", f"{inside} of {len(self.local)} objects wholly on screen")
