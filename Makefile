@@ -20,7 +20,7 @@ setup:
 	@bash tools/bootstrap.sh course
 
 lab: setup
-	$(VENV)/bin/jupyter lab --notebook-dir=$(LAB_DIR) $(if $(filter 0,$(shell id -u)),--allow-root) lectures/00_index.ipynb
+	$(VENV)/bin/jupyter lab --notebook-dir=$(LAB_DIR) $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_DIR)/lectures/00_index.ipynb
 
 test:
 	@bash tools/bootstrap.sh test
@@ -38,7 +38,7 @@ slides: setup
 # The student course (lectures, exercises, vrmath, its install files, binder/, a README
 # for students), never solutions/, the grading folder or a hidden test.
 release:
-	python3 tools/release.py $(RELEASE) --archive
+	python3 tools/release.py $(RELEASE) --archive --force
 
 # Pin the versions of a working environment (after `make test` passed in it).
 lock:

@@ -44,6 +44,8 @@ INSTRUCTOR = "instructor"
 UID0 = 23000            # student i runs as UID0 + i
 # Debian's libnss-wrapper (tools/bootstrap.sh): accounts from a file, for tests
 NSS_WRAPPER = Path("/usr/lib/x86_64-linux-gnu/libnss_wrapper.so")
+# one hub per test run: its tests share it on one xdist worker (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("hub")
 
 
 SITE_CONFIG = '''
@@ -85,8 +87,22 @@ def free_ports(n: int) -> list[int]:
 
 
 def reachable_by_others(path: Path) -> bool:
+    """Whether other accounts may open ``path`` (read and enter it, enter its parents)."""
     path = path.resolve()
-    return all(p.stat().st_mode & 0o005 == 0o005 for p in [path, *path.parents])
+    return path.stat().st_mode & 0o005 == 0o005 and \
+        all(p.stat().st_mode & 0o001 for p in path.parents)
+
+
+def open_parents_to_others(path: Path) -> list[tuple[Path, int]]:
+    """Let other accounts pass through the parents of ``path`` (x, never r), for a
+    checkout inside a private folder; the modes changed, for restoring them."""
+    changed = []
+    for p in path.resolve().parents:
+        mode = p.stat().st_mode & 0o7777
+        if not mode & 0o001:
+            os.chmod(p, mode | 0o001)
+            changed.append((p, mode))
+    return changed
 
 
 def student_python(base: Path) -> str:
@@ -225,9 +241,19 @@ def hub():
     for tool in ("configurable-http-proxy", "jupyterhub", "jupyterhub-singleuser"):
         assert (BIN / tool).exists(), f"{tool} missing: tools/bootstrap.sh installs it"
     assert NSS_WRAPPER.is_file(), "libnss-wrapper missing: tools/bootstrap.sh installs it"
-    # Students' servers run under their own UIDs: everything they use must be reachable
-    # for "others" (a checkout inside a private folder would not be).
-    assert reachable_by_others(REPO), f"{REPO} is not readable by other accounts"
+    # Students' servers run under their own UIDs and use this checkout's .venv: a
+    # checkout inside a private folder is opened for passing through while the hub runs.
+    opened = open_parents_to_others(REPO)
+    try:
+        assert reachable_by_others(REPO) and reachable_by_others(Path(sys.prefix)), \
+            f"{REPO} is not readable by other accounts"
+        yield from running_hub()
+    finally:
+        for p, mode in reversed(opened):
+            os.chmod(p, mode)
+
+
+def running_hub():
     base = Path(tempfile.mkdtemp(prefix="vrmath-hub-", dir="/tmp"))
     base.chmod(0o755)
     h = Hub(base)
