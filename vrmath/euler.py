@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _kernels as K
-from ._validate import as_float_array, check_finite, check_seq, check_unit
+from ._validate import as_float_array, check_finite, check_seq
 from .quaternion import _raise_status, quat_from_matrix, quat_to_matrix
 
 __all__ = [

@@ -45,7 +45,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import (conj, gyro_step, kernel, low_pass, normalize4, put3, put4, qmul, qrot,
-                       row3, row4, tilt_correction)
+                       row3, tilt_correction)
 from ._validate import as_float_array, check_finite, check_unit
 from .frames import WORLD_UP
 from .quaternion import (
