@@ -224,3 +224,26 @@ def test_plain_install_is_the_mathematics(tmp_path):
                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split()[0].strip("[") == "0.70710678"
+
+
+def test_bootstrap_waits_for_the_dpkg_lock(tmp_path):
+    """While another process holds a dpkg lock (here a lock file of the test's own, held as
+    apt holds it, with fcntl), bootstrap's wait says so and returns once it is released."""
+    import fcntl
+    import threading
+    import time
+
+    lock = tmp_path / "lock-frontend"
+    held = open(lock, "a")
+    fcntl.lockf(held, fcntl.LOCK_EX)
+    release_after = 3.0
+    threading.Timer(release_after, held.close).start()     # closing releases the lock
+    t0 = time.monotonic()
+    out = subprocess.run(["bash", "-c", "source tools/dpkg_wait.sh && wait_for_dpkg && echo free"],
+                         cwd=REPO, capture_output=True, text=True, timeout=60,
+                         env=dict(os.environ, DPKG_LOCKS=f"{lock} {tmp_path / 'absent'}",
+                                  DPKG_WAIT_STEP="1"))
+    waited = time.monotonic() - t0
+    assert out.returncode == 0, out.stderr
+    assert "holds the dpkg lock; waiting" in out.stdout and out.stdout.strip().endswith("free")
+    assert waited >= release_after - 0.5, waited

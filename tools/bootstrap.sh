@@ -35,29 +35,8 @@ for p in "${debs[@]}"; do
 done
 
 # Another apt or dpkg (unattended-upgrades, a second bootstrap) may hold the package
-# locks: wait for it, saying so, instead of failing at once.
-dpkg_locks=(/var/lib/dpkg/lock-frontend /var/lib/dpkg/lock /var/lib/apt/lists/lock)
-wait_for_dpkg() {
-    local waited=0
-    while ! "$PY" - "${dpkg_locks[@]}" <<'PYEOF'
-import fcntl, sys
-for path in sys.argv[1:]:
-    try:
-        with open(path, "a") as f:          # apt and dpkg take fcntl locks on these
-            fcntl.lockf(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except FileNotFoundError:
-        continue
-    except OSError:
-        sys.exit(1)
-PYEOF
-    do
-        [ $((waited % 30)) -eq 0 ] && echo "bootstrap: another package manager holds the dpkg lock; waiting (${waited}s)"
-        sleep 5; waited=$((waited + 5))
-        if [ "$waited" -ge 1800 ]; then
-            echo "bootstrap: the dpkg lock was held for 30 minutes; giving up" >&2; exit 1
-        fi
-    done
-}
+# locks: wait for it, saying so, instead of failing at once (tools/dpkg_wait.sh).
+source tools/dpkg_wait.sh
 apt_get() {
     wait_for_dpkg
     # The lock can be taken again between the check and apt: let apt wait too.
