@@ -834,3 +834,18 @@ def test_face_weights_readout_stays_inside_with_every_weight_set(width):
         assert not _text_outside_its_viewport(s)
     finally:
         s.close()
+
+
+def test_mvp_scene_head_axes_follow_the_head_pose():
+    s = viz.MVPScene(window_size=(320, 160))
+    try:
+        s.set_values(yaw=30.0, pitch=-20.0, roll=15.0, x=0.7)
+        body = s._body["head axes"][0]
+        want = Rotation.from_euler("YXZ", [30.0, -20.0, 15.0], degrees=True).apply(body) + s.eye()
+        np.testing.assert_allclose(np.asarray(s.meshes["head axes"].points), want, atol=1e-6)
+        # the head looks down its own -z: the view matrix takes it to the eye's -Z axis
+        _, V, _ = s.matrices()
+        ahead = s.eye() + Rotation.from_euler("YXZ", [30.0, -20.0, 15.0], degrees=True).apply([0, 0, -2.0])
+        np.testing.assert_allclose((V @ np.r_[ahead, 1.0])[:3], [0.0, 0.0, -2.0], atol=1e-9)
+    finally:
+        s.close()

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._validate import as_float_array
 from ..euler import euler_to_quat
 from ..transforms import perspective, rotation_matrix_4x4, scaling, translation, view_matrix
-from .models import airplane
+from .models import airplane, axis_triad
 from .rotations import _RigidScene
 from .scene import slider
 
@@ -168,10 +168,11 @@ def _given(value: Any, what: str) -> Any:
 class MVPScene(_RigidScene):
     """A head (camera) in a small Y-up world, and the world through its eyes.
 
-    Left: the world from outside, the eye (black ball) and the head's view volume
-    drawn from the matrices themselves: the corners of the NDC cube taken back through
-    ``(M_proj M_view)^-1`` (the far face is cut at ``frustum_depth`` metres so it stays
-    in the picture).  Right: every triangle of the world taken by
+    Left: the world from outside with its x/y/z axes (red, green, blue arrows at the
+    origin), the eye (black ball) with the head's own axes (posed by the sliders), and
+    the head's view volume drawn from the matrices themselves: the corners of the NDC
+    cube taken back through ``(M_proj M_view)^-1`` (the far face is cut at
+    ``frustum_depth`` metres so it stays in the picture).  Right: every triangle of the world taken by
     ``M_proj M_view M_model`` to clip space, clipped there against the view volume
     (:func:`clip_triangles`, as a GPU clips) and divided by ``w``: normalised device
     coordinates.  The square is the screen, ``[-1, 1]^2``; nothing is drawn outside it.
@@ -287,6 +288,10 @@ class MVPScene(_RigidScene):
         self.add_mesh("frustum", frustum, color="#ffbb33", opacity=0.35, normals=False,
                       show_edges=True, edge_color="#aa6600")
         self.add_body("eye", pv.Sphere(radius=0.09).triangulate(), color="#111111")
+        # the frames of the pipeline: world axes at the origin, the head's own at the eye
+        # (x right, y up, z back: it looks down its -z)
+        self.add_mesh("world axes", axis_triad(1.0), scalars="rgb", rgb=True)
+        self.add_body("head axes", axis_triad(0.6), scalars="rgb", rgb=True)
         self._eye_label = pv.PolyData(np.zeros((1, 3)))
         self.plotter.add_point_labels(self._eye_label, ["eye"], font_size=12, point_size=1,
                                       shape=None, text_color="black", show_points=False,
@@ -430,6 +435,9 @@ class MVPScene(_RigidScene):
             self.update(name, self._apply(M, self.local[name]))
         self.update("frustum", self._view_volume(V, P))
         self.pose("eye", [1.0, 0.0, 0.0, 0.0], eye)
+        head = euler_to_quat(np.radians([self.widgets[k].value for k in ("yaw", "pitch", "roll")]),
+                             "YXZ")
+        self.pose("head axes", head, eye)
         self._eye_label.points[:] = eye + [0.0, 0.25, 0.0]
         self._eye_label.Modified()
         inside = 0
