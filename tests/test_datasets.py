@@ -10,6 +10,7 @@ import hashlib
 import http.server
 import shutil
 import threading
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -224,8 +225,37 @@ def test_fetch_reports_download_failures(tmp_path):
 
 
 def test_cache_dir_follows_the_environment(tmp_path, monkeypatch):
-    monkeypatch.setenv("VRMATH_CACHE", str(tmp_path))
-    assert datasets.broad_cache_dir() == tmp_path / "broad"
-    monkeypatch.delenv("VRMATH_CACHE")
-    assert datasets.broad_cache_dir().name == "broad"
+    monkeypatch.setenv("VRMATH_CACHE_DIR", str(tmp_path / "mine"))
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert datasets.cache_dir() == tmp_path / "mine"
+    assert datasets.broad_cache_dir() == tmp_path / "mine" / "broad"
+    monkeypatch.setenv("VRMATH_CACHE_DIR", "")             # empty counts as unset
+    assert datasets.broad_cache_dir() == tmp_path / "xdg" / "vrmath" / "broad"
+    monkeypatch.delenv("VRMATH_CACHE_DIR")
+    monkeypatch.delenv("XDG_CACHE_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    assert datasets.cache_dir() == tmp_path / "home" / ".cache" / "vrmath"
+    monkeypatch.setenv("VRMATH_CACHE", str(tmp_path / "old"))  # the retired name is ignored
+    assert datasets.cache_dir() == tmp_path / "home" / ".cache" / "vrmath"
+
+
+def test_the_grading_cache_is_the_same_folder(tmp_path, monkeypatch):
+    from vrmath.grading.sandbox import cache_root
+
+    monkeypatch.setenv("VRMATH_CACHE_DIR", str(tmp_path))
+    assert cache_root() == datasets.cache_dir() == tmp_path
+
+
+def test_data_root_policy(tmp_path, monkeypatch):
+    monkeypatch.setenv("VRMATH_DATA", str(tmp_path))
+    assert datasets.data_root() == tmp_path
+    # set to a missing folder: the real data is off, no fallback to the shared folder
+    monkeypatch.setenv("VRMATH_DATA", str(tmp_path / "missing"))
+    assert datasets.data_root() is None
+    # unset (or empty): the shared folder beside the checkout
+    monkeypatch.setenv("VRMATH_DATA", "")
+    beside = Path(datasets.__file__).resolve().parents[2] / "shared" / "data"
+    assert datasets.data_root() == (beside if beside.is_dir() else None)
+    monkeypatch.delenv("VRMATH_DATA")
+    assert datasets.data_root() == (beside if beside.is_dir() else None)
     assert datasets.BROAD_BASE_URL.startswith("https://")

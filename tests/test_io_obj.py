@@ -6,8 +6,9 @@ import pytest
 import vtk
 from vtk.util.numpy_support import vtk_to_numpy
 
-from vrmath.io import load_face, read_ict_face, read_obj
-from vrmath.meshes import procedural_face, vertex_normals
+from vrmath.course import load_face, procedural_face
+from vrmath.io import read_ict_face, read_obj
+from vrmath.meshes import vertex_normals
 
 
 def test_obj_matches_vtk_reader(shared_data):
@@ -95,4 +96,4 @@ def test_procedural_face_is_closed_and_outward():
 
 def test_load_face_prefers_the_ict_data(shared_data):
     face, source = load_face(shared_data / "face")
-    assert source == "ict" and face.neutral.shape == (26719, 3) and len(face.names) == 10
+    assert source == "ICT FaceKit" and face.neutral.shape == (26719, 3) and len(face.names) == 10

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy.spatial.transform import Rotation
 
-from vrmath import meshes
+from vrmath import course
 from vrmath.meshes import _vertex_normals_kernel, vertex_normals
 
 
@@ -57,7 +57,7 @@ def assert_same_normals(got, P, f):
 
 
 def test_face_matches_the_add_at_formula_and_the_rounding_is_tiny(shared_data):
-    from vrmath.viz.deform import load_face
+    from vrmath.course import load_face
 
     face, source = load_face()
     assert source == "ICT FaceKit" and face.neutral.shape == (26719, 3)
@@ -69,10 +69,10 @@ def test_face_matches_the_add_at_formula_and_the_rounding_is_tiny(shared_data):
 
 
 def test_procedural_meshes_match_the_add_at_formula():
-    face = meshes.procedural_face()
+    face = course.procedural_face()
     np.testing.assert_allclose(vertex_normals(face.neutral, face.faces),
                                add_at_normals(face.neutral, face.faces)[0], atol=1e-13)
-    arm = meshes.two_bone_arm(n_around=12, n_along=10)
+    arm = course.two_bone_arm(n_around=12, n_along=10)
     np.testing.assert_allclose(vertex_normals(arm.vertices, arm.faces),
                                add_at_normals(arm.vertices, arm.faces)[0], atol=1e-13)
 

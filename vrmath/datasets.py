@@ -37,12 +37,47 @@ from .frames import enu_to_yup_orientation
 from .fusion import ImuRecording
 
 __all__ = [
+    "data_root",
+    "cache_dir",
     "BROAD_BASE_URL",
     "BROAD_SHA256",
     "broad_cache_dir",
     "fetch_broad_trial",
     "load_broad_trial",
 ]
+
+def data_root() -> Path | None:
+    """The folder of real data the lectures, tests and grading read, or ``None``.
+
+    The one place that decides where the data is (``face/``, ``broad/``, ``gltf/``, ...);
+    every other module asks this function.  The policy:
+
+    1. ``$VRMATH_DATA`` if it is set and not empty, and only that: pointing it at a missing
+       or empty folder turns the real data off (the lectures then use generated data);
+    2. otherwise ``shared/data`` beside the checkout (``../shared/data`` seen from the
+       repository, the course machine's layout).
+
+    Returns
+    -------
+    pathlib.Path or None
+        The folder, or ``None`` if it does not exist.
+    """
+    env = os.environ.get("VRMATH_DATA")
+    root = Path(env) if env else Path(__file__).resolve().parents[2] / "shared" / "data"
+    return root if root.is_dir() else None
+
+
+def cache_dir() -> Path:
+    """The folder vrmath may write to and reuse between runs (downloads, grading caches).
+
+    ``$VRMATH_CACHE_DIR`` if it is set and not empty, else ``$XDG_CACHE_HOME/vrmath``, else
+    ``~/.cache/vrmath``.  Nothing is created here; callers make their own sub-folder.
+    """
+    env = os.environ.get("VRMATH_CACHE_DIR")
+    if env:
+        return Path(env)
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "vrmath"
+
 
 #: Where the BROAD HDF5 files are published (the authors' repository, pinned to a
 #: commit so that the files, and so their checksums, cannot change under us).
@@ -158,11 +193,8 @@ def load_broad_trial(path: str | os.PathLike) -> ImuRecording:
 
 
 def broad_cache_dir() -> Path:
-    """The download cache: ``$VRMATH_CACHE/broad`` or the user cache (``~/.cache/vrmath/broad``)."""
-    import pooch
-
-    root = os.environ.get("VRMATH_CACHE")
-    return Path(root) / "broad" if root else Path(pooch.os_cache("vrmath")) / "broad"
+    """The download cache of the BROAD trials: ``broad`` in :func:`cache_dir`."""
+    return cache_dir() / "broad"
 
 
 def fetch_broad_trial(name: str, *, cache_dir: str | os.PathLike | None = None,

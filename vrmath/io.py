@@ -1,5 +1,8 @@
 """Reading meshes: Wavefront OBJ, the ICT face, and (from :mod:`vrmath.gltf`) glTF 2.0.
 
+(The lectures' "ICT head if it is there, else the procedural face" is
+:func:`vrmath.course.load_face`.)
+
 * :func:`read_obj` — positions, faces (triangulated) and per-vertex normals of an OBJ.
 * :func:`read_ict_face` — the ICT FaceKit neutral head and expression targets (OBJ).
 * :func:`read_gltf` — a glTF 2.0 file as a :class:`~vrmath.gltf.GltfScene` (skins, morph
@@ -24,7 +27,6 @@ __all__ = [
     "ObjMesh",
     "read_obj",
     "read_ict_face",
-    "load_face",
     "ICT_TARGETS",
     "GltfPrimitive",
     "GltfMesh",
@@ -148,7 +150,8 @@ def _obj_faces(f_lines: list[list[str]], nv: int, vn: FloatArray | None, p: Path
     return np.array(tris, dtype=np.int64).reshape(-1, 3), np.array(cells, dtype=np.int64), normals
 
 
-#: The expression targets of the ICT FaceKit subset in ``../shared/data/face``.
+#: The expression targets of the ICT FaceKit subset in the data folder's ``face``
+#: (:func:`vrmath.datasets.data_root`).
 ICT_TARGETS = ("browInnerUp_L", "browInnerUp_R", "cheekPuff_L", "eyeBlink_L", "eyeBlink_R",
                "jawOpen", "mouthFunnel", "mouthPucker", "mouthSmile_L", "mouthSmile_R")
 
@@ -178,10 +181,8 @@ def read_ict_face(folder: str | os.PathLike,
 
     Examples
     --------
-    >>> import os, pathlib, vrmath
-    >>> root = pathlib.Path(os.environ.get("VRMATH_DATA") or
-    ...                     pathlib.Path(vrmath.__file__).parents[2] / "shared" / "data")
-    >>> face = read_ict_face(root / "face", ["jawOpen"])
+    >>> from vrmath.datasets import data_root
+    >>> face = read_ict_face(data_root() / "face", ["jawOpen"])
     >>> face.neutral.shape, face.targets.shape
     ((26719, 3), (1, 26719, 3))
     """
@@ -200,38 +201,3 @@ def read_ict_face(folder: str | os.PathLike,
             )
         targets.append(t.vertices)
     return FaceModel(neutral.vertices, neutral.faces, list(names), np.stack(targets))
-
-
-def load_face(folder: str | os.PathLike | None = None) -> tuple[FaceModel, str]:
-    """The ICT FaceKit head if its files are there, else the procedural face.
-
-    Lectures call this so that they run with or without the shared data.
-
-    Parameters
-    ----------
-    folder : path-like, optional
-        Folder of the ICT OBJ files; default ``$VRMATH_DATA/face`` or
-        ``../shared/data/face`` beside the repository.
-
-    Returns
-    -------
-    face : FaceModel
-    source : str
-        ``"ict"`` or ``"procedural"``, to label the scene.
-
-    Examples
-    --------
-    >>> face, source = load_face("/no/such/folder")
-    >>> source, face.names[:2]
-    ('procedural', ['jawOpen', 'mouthSmile_L'])
-    """
-    from .meshes import procedural_face
-
-    if folder is None:
-        root = os.environ.get("VRMATH_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data"
-        folder = Path(root) / "face"
-    d = Path(folder)
-    if (d / "generic_neutral_mesh.obj").is_file() and all((d / f"{n}.obj").is_file()
-                                                          for n in ICT_TARGETS):
-        return read_ict_face(d), "ict"
-    return procedural_face(), "procedural"

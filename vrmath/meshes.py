@@ -1,13 +1,10 @@
-"""Procedural meshes for the lectures, and small mesh measurements.
+"""Triangle meshes: measurements and the blend-shape model.
 
-* :func:`two_bone_arm` — the skinned arm (a capped cylinder along ``+X`` with an
-  upper arm and a forearm; defined in :mod:`vrmath.skinning`, re-exported here);
-* :func:`procedural_face` — a small face-like head with a few blend-shape targets, for
-  the morphing lecture when the ICT FaceKit data (``../shared/data/face``) is absent;
-* :func:`mesh_volume`, :func:`vertex_normals` — measurements of triangle meshes.
+* :func:`mesh_volume`, :func:`vertex_normals` — measurements of triangle meshes;
+* :class:`FaceModel` — a neutral mesh with named blend-shape targets of its topology.
 
-Coordinates follow the course: right-handed, **Y up**; the face looks along ``+Z``
-(towards a default camera).  Triangles are counter-clockwise seen from outside.
+The course's own meshes (the two-bone arm, the procedural face) are in
+:mod:`vrmath.course`.  Triangles are counter-clockwise seen from outside.
 """
 from __future__ import annotations
 
@@ -19,13 +16,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import kernel
 from ._validate import as_float_array, check_finite
-from .skinning import TwoBoneArm, two_bone_arm
 
 __all__ = [
-    "TwoBoneArm",
-    "two_bone_arm",
     "FaceModel",
-    "procedural_face",
     "mesh_volume",
     "vertex_normals",
 ]
@@ -157,79 +150,13 @@ class FaceModel:
         return self.targets - self.neutral
 
 
-def _bump(P: FloatArray, centre: ArrayLike, radius: float) -> FloatArray:
-    """A smooth bump, 1 at ``centre`` and exactly 0 beyond ``radius`` (compact support)."""
-    d = np.linalg.norm(P - np.asarray(centre, dtype=float), axis=1) / radius
-    u = np.clip(1.0 - d * d, 0.0, None)
-    return u * u * u
+def __getattr__(name: str):
+    """Course material that moved to :mod:`vrmath.course` (ps6 imports it from here).
 
-
-def procedural_face(n_lat: int = 48, n_lon: int = 64) -> FaceModel:
-    """A face-like head (a flattened ellipsoid, 0.1 m tall) with six blend-shape targets.
-
-    Targets, each moving only the vertices near one feature (compact support):
-    ``jawOpen`` (the lower face swings down and back), ``mouthSmile_L``/``_R`` (a mouth
-    corner moves up and out), ``eyeBlink_L``/``_R`` (the upper eyelid region moves down),
-    ``browInnerUp`` (the inner brows rise).  "Left" is the face's own left, i.e. ``+X``
-    (the face looks along ``+Z``).
-
-    Parameters
-    ----------
-    n_lat, n_lon : int
-        Rings from chin to crown (at least 4) and vertices per ring (at least 6).
-
-    Returns
-    -------
-    FaceModel
-
-    Examples
-    --------
-    >>> face = procedural_face(16, 24)
-    >>> face.neutral.shape, face.targets.shape, face.names[0]
-    ((362, 3), (6, 362, 3), 'jawOpen')
+    Looked up on first use, not imported with this module: :mod:`vrmath.course` is built
+    on this module, so importing it here would run the two imports into each other.
     """
-    if int(n_lat) != n_lat or n_lat < 4 or int(n_lon) != n_lon or n_lon < 6:
-        raise ValueError(f"need integers n_lat >= 4 and n_lon >= 6, got {n_lat!r}, {n_lon!r}")
-    n_lat, n_lon = int(n_lat), int(n_lon)
-    semi = np.array([0.075, 0.1, 0.09]) / 2          # half width, height, depth
-    polar = np.linspace(0.0, np.pi, n_lat + 1)[1:-1]          # from the crown down
-    azim = 2.0 * np.pi * np.arange(n_lon) / n_lon
-    sp, cp = np.sin(polar)[:, None], np.cos(polar)[:, None]
-    ring = np.stack([sp * np.sin(azim), cp * np.ones_like(azim), sp * np.cos(azim)], -1)
-    P = np.concatenate([[[0.0, 1.0, 0.0]], ring.reshape(-1, 3), [[0.0, -1.0, 0.0]]]) * semi
-    top, bottom = 0, len(P) - 1
-    a = np.arange(n_lon)
-    b = (a + 1) % n_lon
-    faces = [np.stack([np.full(n_lon, top), 1 + a, 1 + b], 1)]
-    for r in range(len(polar) - 1):
-        i0, i1 = 1 + r * n_lon, 1 + (r + 1) * n_lon
-        faces.append(np.stack([i0 + a, i1 + a, i1 + b], 1))
-        faces.append(np.stack([i0 + a, i1 + b, i0 + b], 1))
-    last = 1 + (len(polar) - 1) * n_lon
-    faces.append(np.stack([np.full(n_lon, bottom), last + b, last + a], 1))
-    faces = np.concatenate(faces).astype(np.int64)
-
-    front = semi[2]
-    names, targets = [], []
-
-    def add(name: str, delta: FloatArray) -> None:
-        names.append(name)
-        targets.append(P + delta)
-
-    # jaw: a rotation of the lower front about a hinge near the ears, faded by a bump
-    w = _bump(P, [0.0, -0.035, 0.5 * front], 0.05) * (P[:, 1] < -0.005)
-    ang = 0.35
-    hinge = np.array([0.0, -0.005, -0.01])
-    rel = P - hinge
-    c, s = np.cos(ang), np.sin(ang)
-    rot = np.stack([rel[:, 0], c * rel[:, 1] - s * rel[:, 2], s * rel[:, 1] + c * rel[:, 2]], 1)
-    add("jawOpen", w[:, None] * (rot - rel))
-    for side, sx in (("L", 1.0), ("R", -1.0)):
-        w = _bump(P, [sx * 0.018, -0.025, 0.85 * front], 0.015)
-        add(f"mouthSmile_{side}", w[:, None] * np.array([sx * 0.004, 0.006, -0.002]))
-    for side, sx in (("L", 1.0), ("R", -1.0)):
-        w = _bump(P, [sx * 0.017, 0.012, 0.9 * front], 0.01)
-        add(f"eyeBlink_{side}", w[:, None] * np.array([0.0, -0.006, 0.001]))
-    w = _bump(P, [0.008, 0.028, 0.9 * front], 0.012) + _bump(P, [-0.008, 0.028, 0.9 * front], 0.012)
-    add("browInnerUp", w[:, None] * np.array([0.0, 0.006, 0.0]))
-    return FaceModel(P, faces, names, np.stack(targets))
+    if name in ('procedural_face',):
+        from . import course  # course material, see vrmath.course
+        return getattr(course, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -42,7 +42,8 @@ __all__ = ["GradedSurface", "GRADED", "register", "surface", "warm_up_code"]
 
 #: modules searched, in order, for a bare name
 _SEARCH = ("vrmath", "vrmath.quaternion", "vrmath.euler", "vrmath.transforms", "vrmath.fusion",
-           "vrmath.skinning", "vrmath.dualquat", "vrmath.morphing", "vrmath.meshes", "vrmath.frames")
+           "vrmath.skinning", "vrmath.dualquat", "vrmath.morphing", "vrmath.meshes", "vrmath.frames",
+           "vrmath.course")
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,7 @@ register("ps4_imu_fusion",
 # volume of the candy wrapper; Skin computes the same blends; libigl skins too
 register("ps5_skinning",
          "skinning.linear_blend_skinning", "skinning.dual_quaternion_skinning", "skinning.Skin",
-         "skinning.rigid_bone_dual_quaternions", "skinning.candy_wrapper_table",
+         "skinning.rigid_bone_dual_quaternions", "course.candy_wrapper_table",
          "meshes.mesh_volume", "dualquat.dq_from_rt", "dualquat.dq_to_rt",
          "dualquat.dq_from_matrix", "dualquat.dq_to_matrix", "dualquat.dq_transform_points",
          "dualquat.dq_normalize",

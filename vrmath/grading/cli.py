@@ -84,6 +84,7 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
 
     from traitlets.config import Config
 
+    from ..datasets import data_root
     from .assignments import surface
     from .sandbox import SandboxExecute, kept_numba_cache, preload_modules, warm_numba_cache, withheld_vrmath
     c = Config()
@@ -100,8 +101,8 @@ def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None
     except OSError:     # no writable cache folder: compile for this run only
         warm = warm_numba_cache(run_dir / "numba-warm")
     c.SandboxKernelManager.numba_warm = str(warm)
-    data = os.environ.get("VRMATH_DATA") or str(root.parent / "shared" / "data")
-    c.SandboxKernelManager.data_dir = str(Path(data).resolve()) if Path(data).is_dir() else ""
+    data = data_root()
+    c.SandboxKernelManager.data_dir = str(data.resolve()) if data is not None else ""
     c.SandboxKernelManager.allowed_files = sorted(
         p.relative_to(release).as_posix() for p in release.rglob("*")
         if p.is_file() and p.suffix != ".ipynb")

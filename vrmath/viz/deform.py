@@ -7,46 +7,22 @@ vrmath's own functions (:func:`vrmath.skinning.linear_blend_skinning`,
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..course import load_face
+from ..datasets import data_root
 from ..quaternion import quat_from_axis_angle, quat_identity, quat_multiply
 from .scene import Scene, slider
 
 __all__ = ["SkinningScene", "GltfSkinScene", "BlendShapeScene", "shared_data_root", "load_face"]
 
-
-def shared_data_root() -> Path | None:
-    """The shared real-data folder, or ``None`` (scenes then use generated data).
-
-    ``$VRMATH_DATA`` if it is set (and only that: pointing it at an empty or missing
-    folder turns the real data off); otherwise ``../shared/data`` beside the repository.
-    """
-    env = os.environ.get("VRMATH_DATA")
-    root = Path(env) if env else Path(__file__).resolve().parents[3] / "shared" / "data"
-    return root if root.is_dir() else None
-
-
-def load_face(prefer_real: bool = True) -> tuple[Any, str]:
-    """The ICT FaceKit head when the shared data has it, else the procedural face.
-
-    Returns
-    -------
-    (FaceModel, str)
-        The model and where it came from (``"ICT FaceKit"`` or ``"procedural"``).
-    """
-    from .. import meshes
-
-    root = shared_data_root() if prefer_real else None
-    if root is not None and (root / "face" / "generic_neutral_mesh.obj").is_file():
-        from ..io import read_ict_face
-
-        return read_ict_face(root / "face"), "ICT FaceKit"
-    return meshes.procedural_face(), "procedural"
+#: The data folder (:func:`vrmath.datasets.data_root`) under the name lecture 06 uses;
+#: ``load_face`` (lecture 07) is :func:`vrmath.course.load_face`.
+shared_data_root = data_root
 
 
 def _triangles_polydata(pv: Any, points: NDArray[np.float64], faces: NDArray[np.int64]) -> Any:
@@ -70,7 +46,7 @@ class SkinningScene(Scene):
     ----------
     window_size : (int, int)
     n_around, n_along : int
-        Resolution of the arm (:func:`vrmath.skinning.two_bone_arm`).
+        Resolution of the arm (:func:`vrmath.course.two_bone_arm`).
     rigid : bool
         Show the rigid (unblended) skin as a third panel.
 
@@ -90,12 +66,12 @@ class SkinningScene(Scene):
 
     def __init__(self, window_size: tuple[int, int] = (880, 400), n_around: int = 64,
                  n_along: int = 160, rigid: bool = True) -> None:
-        from .. import meshes, skinning
+        from .. import course, meshes, skinning
 
         self.panels = self.METHODS + (("rigid",) if rigid else ())
         super().__init__(shape=(1, len(self.panels)), window_size=window_size)
         self._skinning, self._meshes = skinning, meshes
-        self.arm = skinning.two_bone_arm(n_around=n_around, n_along=n_along)
+        self.arm = course.two_bone_arm(n_around=n_around, n_along=n_along)
         arm = self.arm
         # the rig is checked and laid out once; a frame only checks the two bone matrices
         self._skin = skinning.Skin(arm.vertices, arm.weights, normals=arm.normals)
@@ -184,7 +160,7 @@ class BlendShapeScene(Scene):
     """A face with one slider per blend-shape target: ``M = N + sum_i w_i D_i``.
 
     The ICT FaceKit head (26,719 vertices) when the shared data is there, else the
-    procedural face of :func:`vrmath.meshes.procedural_face`.  Weights run from -1 to 1.5:
+    procedural face of :func:`vrmath.course.procedural_face`.  Weights run from -1 to 1.5:
     negative weights and weights above one extrapolate.  The checkbox shows the weighted
     difference vectors ``w_i D_i`` as line segments from the neutral face.
 
@@ -197,8 +173,8 @@ class BlendShapeScene(Scene):
 
     Examples
     --------
-    >>> from vrmath import meshes
-    >>> s = BlendShapeScene(meshes.procedural_face(16, 24), window_size=(200, 160))
+    >>> from vrmath import course
+    >>> s = BlendShapeScene(course.procedural_face(16, 24), window_size=(200, 160))
     >>> s.set_values(jawOpen=1.0)
     >>> bool(np.allclose(s.meshes["face"].points, s.face.targets[0]))
     True
