@@ -35,7 +35,6 @@ device function is a 4-tuple, a vector a 3-tuple.
 from __future__ import annotations
 
 import functools
-import hashlib
 import math
 import os
 import types
@@ -196,6 +195,8 @@ def _enable_cache(disp: Any, fn: Callable[..., Any]) -> None:
 
 @functools.lru_cache(maxsize=1)
 def _own_stamp() -> str:
+    import hashlib  # here: it loads OpenSSL, too slow for import vrmath
+
     with open(__file__, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest()
 
