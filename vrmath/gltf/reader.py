@@ -180,9 +180,8 @@ def read_document(path: Any) -> GltfDocument:
 
     Examples
     --------
-    >>> import os, pathlib, vrmath
-    >>> root = pathlib.Path(os.environ.get("VRMATH_DATA") or
-    ...                     pathlib.Path(vrmath.__file__).parents[2] / "shared" / "data")
+    >>> from vrmath.datasets import data_root
+    >>> root = data_root()
     >>> doc = read_document(root / "gltf" / "SimpleMorph.gltf")
     >>> doc.meshes[0].primitives[0].target_positions.shape, doc.meshes[0].weights
     ((2, 3, 3), array([1. , 0.5]))

@@ -331,9 +331,8 @@ def read_gltf(path: Any) -> GltfScene:
     --------
     The Khronos SimpleSkin sample (in the shared test data): two joints bending a strip.
 
-    >>> import os, pathlib, vrmath
-    >>> root = pathlib.Path(os.environ.get("VRMATH_DATA") or
-    ...                     pathlib.Path(vrmath.__file__).parents[2] / "shared" / "data")
+    >>> from vrmath.datasets import data_root
+    >>> root = data_root()
     >>> scene = read_gltf(root / "gltf" / "SimpleSkin.gltf")
     >>> len(scene.skins[0].joints), scene.animations[0].duration
     (2, 5.5)
