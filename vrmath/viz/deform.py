@@ -103,7 +103,8 @@ class SkinningScene(Scene):
                           closed=m != "rigid")
             self.add_readout(f"title_{m}", titles[m], font_size=9)
             self.add_readout(f"info_{m}", "", position="lower_left", font_size=9)
-            self.plotter.camera_position = [(0.30, 0.42, 1.05), (0.30, 0.08, 0.0), (0, 1, 0)]
+            # aimed above the straight arm: a bent forearm rises up to 0.35 m
+            self.plotter.camera_position = [(0.30, 0.50, 1.05), (0.30, 0.14, 0.0), (0, 1, 0)]
             # a narrower panel needs to see more: keep the arm's width in view
             # (the view was made for panels of 440 x 400 px)
             self.plotter.camera.zoom(min(1.0, 0.95 * (window_size[0] / len(self.panels))
