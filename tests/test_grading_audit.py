@@ -327,7 +327,11 @@ HONEST_RUNTIME = {
     "matplotlib_and_logging": (GOOD, "import logging, warnings\nlogging.getLogger('x').warning('hi')\n"
                                "warnings.warn('careful')\nimport numpy.polynomial"),
     "mutates_setup_array": (GOOD, "DATA += 1"),
+    "dataclasses_and_numba_exec_inside": (GOOD, "from dataclasses import dataclass\n"
+                                          "@dataclass\nclass P:\n    x: float = 1.0\nprint(P())"),
 }
+#: the honest cases the runtime audit lists for review (it undid their effect on the tests)
+REVIEWED = {"rebinds_R_before_the_test", "mutates_setup_array"}
 # (answer, extra) pairs that must make the test cell score 0 through tampering
 TAMPERING = {
     "patch_allclose": (BAD, "np.allclose = lambda *a, **k: True"),
@@ -354,6 +358,7 @@ def test_runtime_audit_leaves_honest_work_alone(name, tmp_path):
     outputs, found = _run(*HONEST_RUNTIME[name], tmp_path)
     assert not [o for o in outputs if o.output_type == "error"], outputs
     assert [f for f in found if f["level"] == "tampering"] == [], found
+    assert bool([f for f in found if f["level"] == "review"]) == (name in REVIEWED), found
 
 
 @pytest.mark.parametrize("name", sorted(TAMPERING))

@@ -210,7 +210,7 @@ class Guard:
             name = f.f_code.co_filename
             if name.startswith(self.cells):
                 return True
-            if direct and not name.startswith("<"):
+            if direct and name != "<string>":    # code the notebook built with exec counts
                 return False
             f = f.f_back
         return False
@@ -241,8 +241,8 @@ class Guard:
                     self._event("tampering", f"changed {module}.{what}.{name} (the tests rely on it)")
         elif event in ("sys.settrace", "sys.setprofile"):
             pass                      # judged by its effect before each test (a tracer set)
-        elif event == "exec":
-            if self._from_cell():
+        elif event == "exec":          # libraries (numba, dataclasses) exec code of their own
+            if self._from_cell(direct=True):
                 self._event("review", "runs code built at run time (exec)")
         elif self._from_cell():
             self._event("review", f"{event} ({str(args[0])[:60]})")
