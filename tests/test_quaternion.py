@@ -476,3 +476,19 @@ def test_numba_disable_jit_runs_every_kernel_as_python():
             assert r.returncode == 0, r.stderr
             outs.append(np.load(f))
     assert_allclose(outs[0], outs[1], rtol=1e-12, atol=1e-12)
+
+
+def test_parallel_is_optional(monkeypatch):
+    # VRMATH_PARALLEL=0 keeps large calls on one thread, 1 always splits them, and by
+    # default the load average decides; the results are the same whichever runs
+    from vrmath import _kernels as Kn
+
+    monkeypatch.setenv("VRMATH_PARALLEL", "0")
+    assert not Kn._parallel_ok()
+    monkeypatch.setenv("VRMATH_PARALLEL", "1")
+    assert Kn._parallel_ok()
+    monkeypatch.setenv("VRMATH_PARALLEL", "auto")
+    monkeypatch.setattr(Kn.os, "getloadavg", lambda: (99.0, 0.0, 0.0))
+    assert not Kn._parallel_ok()
+    monkeypatch.setattr(Kn.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    assert Kn._parallel_ok() == ((Kn.os.cpu_count() or 1) > 0.5)
