@@ -116,8 +116,10 @@ def main() -> int:
     ]
 
     print(f"rotation core, {n:,} elements, best of {repeats} (ms); ratio = other / vrmath")
+    from vrmath import _kernels
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; vrmath on "
-          f"{_threads()} thread(s), the peers on one")
+          f"{_threads() if _kernels._parallel_ok() else 1} thread(s) (VRMATH_PARALLEL="
+          f"{os.environ.get('VRMATH_PARALLEL', 'auto')}), the peers on one")
     head = (f"{'operation':<20}{'vrmath':>9}{'scipy':>9}{'npq':>9}{'roof':>8}"
             f"{'scipy/vm':>10}{'npq/vm':>8}{'roof/vm':>9}  targets")
     print(head)

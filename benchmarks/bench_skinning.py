@@ -142,8 +142,11 @@ def bench_skinning(sizes, bones, repeat, n_frames):
             t_dqs = per_frame(lambda i: sparse.dqs(frames[i]), range(n_frames), repeat)
             roof = roofline(nv * bytes_per_vertex(sparse, nb), repeat)
             rows.append((nv, nb, t_igl, t_sparse, t_dense, t_dqs, t_call, roof))
+    from vrmath import _kernels
     print(f"ms per frame, 4 influences per vertex; load average {os.getloadavg()[0]:.2f} on "
-          f"{os.cpu_count()} cores.  libigl: M = lbs_matrix(V, W) once,")
+          f"{os.cpu_count()} cores, vrmath's kernels parallel on large meshes: "
+          f"{_kernels._parallel_ok()} (VRMATH_PARALLEL={os.environ.get('VRMATH_PARALLEL', 'auto')}).")
+    print("libigl: M = lbs_matrix(V, W) once,")
     print("then M @ T per frame (one thread).  vrmath: skin = Skin(V, weights) once, then")
     print("skin.lbs(T) per frame, with sparse (indices, weights) and with the dense (V, B) weights")
     print("libigl gets; 'best' is the faster of the two.  'LBS call' is linear_blend_skinning(V,")
