@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation, Slerp
 
 import vrmath
 from strategies import unit_quat
-from vrmath import fusion, morphing, skinning
+from vrmath import course, fusion, morphing, skinning
 
 DEG = np.pi / 180
 finite_angle = st.floats(-np.pi, np.pi, allow_nan=False)
@@ -144,7 +144,7 @@ def test_01_05_the_time_constants_quoted():
 # --- lecture 06: candy wrapper and bulge -----------------------------------------------------
 
 def test_06_a_half_twist_sends_the_50_50_ring_to_one_point():
-    arm = skinning.two_bone_arm(n_around=32, n_along=40)
+    arm = course.two_bone_arm(n_around=32, n_along=40)
     ring = arm.elbow_ring
     assert np.allclose(arm.weights[ring], 0.5)
     twist = vrmath.quat_from_axis_angle([1, 0, 0], np.pi)
@@ -164,7 +164,7 @@ def test_06_lbs_radius_under_twist(w, theta):
 
 
 def test_06_dqs_bulges_at_a_strong_bend_and_lbs_does_not():
-    arm = skinning.two_bone_arm()
+    arm = course.two_bone_arm()
     e = vrmath.quat_from_axis_angle([0, 0, 1], 120 * DEG)
     T = arm.bone_transforms(elbow=e)
     elbow = np.array([0.3, 0.0, 0.0])

@@ -566,9 +566,9 @@ def test_closed_arm_skips_back_faces_only_where_they_cannot_show():
 
 
 def test_open_meshes_are_never_culled():
-    from vrmath import meshes
+    from vrmath import course
 
-    s = viz.BlendShapeScene(meshes.procedural_face(16, 24), window_size=(160, 120))
+    s = viz.BlendShapeScene(course.procedural_face(16, 24), window_size=(160, 120))
     try:
         s.set_values(jawOpen=1.0)
         assert not s._closed and not s.actors["face"].GetProperty().GetBackfaceCulling()
@@ -582,9 +582,9 @@ def _obj_vertices(path):
 
 
 def test_blend_shape_scene_procedural_face_extrapolates():
-    from vrmath import meshes
+    from vrmath import course
 
-    face = meshes.procedural_face(16, 24)
+    face = course.procedural_face(16, 24)
     s = viz.BlendShapeScene(face, window_size=(240, 200), source="procedural")
     try:
         a = s.screenshot()
@@ -824,9 +824,9 @@ def test_skinning_scene_rigid_panel_and_stripes():
 
 @pytest.mark.parametrize("width", [320, 640])
 def test_face_weights_readout_stays_inside_with_every_weight_set(width):
-    from vrmath import meshes
+    from vrmath import course
 
-    face = meshes.procedural_face(16, 24)
+    face = course.procedural_face(16, 24)
     s = viz.BlendShapeScene(face, window_size=(width, 3 * width // 4), source="procedural")
     try:
         s.set_values(**{n: 0.5 for n in face.names})
