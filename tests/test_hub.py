@@ -33,6 +33,7 @@ import nbformat
 import psutil
 import pytest
 import requests
+from test_release import type_answers
 
 REPO = Path(__file__).resolve().parents[1]
 DEPLOY = REPO / "deploy"
@@ -344,19 +345,6 @@ def test_class_logs_in_at_once(hub):
     assert len(ts) == len(STUDENTS)
 
 
-def fill(nb: nbformat.NotebookNode, grade_ids: set[str] | None) -> nbformat.NotebookNode:
-    """The student's notebook with the instructor's answers typed into the cells
-    ``grade_ids`` (all answer cells if None)."""
-    source = nbformat.read(REPO / "solutions" / PS / f"{PS}.ipynb", as_version=4)
-    answers = {c.metadata["nbgrader"]["grade_id"]: c.source for c in source.cells
-               if c.metadata.get("nbgrader", {}).get("solution")}
-    for cell in nb.cells:
-        gid = cell.metadata.get("nbgrader", {}).get("grade_id")
-        if gid in answers and (grade_ids is None or gid in grade_ids):
-            cell.source = re.sub(r"^\s*### (BEGIN|END) SOLUTION\n", "", answers[gid], flags=re.M)
-    return nb
-
-
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_one_assignment_round_trip(hub):
@@ -403,7 +391,7 @@ def test_one_assignment_round_trip(hub):
         # work: one student answers everything, the other the product and the conjugate
         model = s.get(f"{base}/api/contents/{path}", timeout=60).json()
         nb = nbformat.from_dict(model["content"])
-        nb = fill(nb, None if name == one else {"quat_multiply", "quat_conjugate"})
+        nb = type_answers(nb, PS, None if name == one else {"quat_multiply", "quat_conjugate"})
         r = s.put(f"{base}/api/contents/{path}", headers=hdr, timeout=60,
                   json={"type": "notebook", "format": "json", "content": nb})
         assert r.ok, r.text[:1000]

@@ -166,19 +166,24 @@ def tree_digest(root: Path) -> str:
     return h.hexdigest()
 
 
-def with_solutions(student_nb: Path, assignment: str) -> None:
-    """Put the instructor's solutions into the student's copy of ``assignment``, cell by
-    cell (matched by nbgrader's grade_id), the way a student who got everything right
-    would have typed them."""
+def type_answers(nb: nbformat.NotebookNode, assignment: str,
+                 grade_ids: set[str] | None = None) -> nbformat.NotebookNode:
+    """``nb`` (a student's copy of ``assignment``) with the instructor's answers typed into
+    its answer cells ``grade_ids`` (matched by nbgrader's grade_id; all if None), as a
+    student who got them right would have typed them.  Also used by tests/test_hub.py."""
     source = nbformat.read(SOLUTIONS / assignment / f"{assignment}.ipynb", as_version=4)
     answers = {c.metadata["nbgrader"]["grade_id"]: c.source for c in source.cells
                if c.metadata.get("nbgrader", {}).get("solution")}
-    nb = nbformat.read(student_nb, as_version=4)
     for cell in nb.cells:
         gid = cell.metadata.get("nbgrader", {}).get("grade_id")
-        if gid in answers:
+        if gid in answers and (grade_ids is None or gid in grade_ids):
             cell.source = re.sub(r"^\s*### (BEGIN|END) SOLUTION\n", "", answers[gid], flags=re.M)
-    nbformat.write(nb, student_nb)
+    return nb
+
+
+def with_solutions(student_nb: Path, assignment: str) -> None:
+    """Type every answer into the student's notebook file ``student_nb``."""
+    nbformat.write(type_answers(nbformat.read(student_nb, as_version=4), assignment), student_nb)
 
 
 def free_port() -> int:
