@@ -33,7 +33,6 @@ import argparse
 import os
 import sys
 import time
-from pathlib import Path
 
 # The peer's BLAS product runs on one core, or the two cores of this machine (shared with
 # other work) would make its times a lottery; vrmath's kernels use numba's threads
@@ -43,6 +42,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import numpy as np  # noqa: E402
 
+from vrmath.datasets import data_root  # noqa: E402
 from vrmath.morphing import blend_shape_deltas, blend_shapes  # noqa: E402
 from vrmath.skinning import Skin, dual_quaternion_skinning, linear_blend_skinning  # noqa: E402
 
@@ -164,14 +164,14 @@ def bench_skinning(sizes, bones, repeat, n_frames):
 
 
 def bench_blend_shapes(repeat, quick):
-    root = Path(os.environ.get("VRMATH_DATA") or Path(__file__).resolve().parents[2] / "shared" / "data")
-    face_dir = root / "face"
-    if face_dir.is_dir() and not quick:
+    root = data_root()
+    face_dir = root / "face" if root is not None else None
+    if face_dir is not None and face_dir.is_dir() and not quick:
         from vrmath.io import read_ict_face
         face = read_ict_face(face_dir)
         label = "ICT head"
     else:
-        from vrmath.meshes import procedural_face
+        from vrmath.course import procedural_face
         face = procedural_face()
         label = "procedural face (ICT data not used)"
     N, P = face.neutral, face.targets

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from vrmath.io import ICT_TARGETS, read_ict_face
-from vrmath.meshes import procedural_face
+from vrmath.course import procedural_face
 from vrmath.morphing import (
     SparseDeltas,
     blend_shape_deltas,

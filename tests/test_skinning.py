@@ -8,18 +8,17 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 from scipy.spatial.transform import Rotation
 
+from vrmath.course import candy_wrapper_table, two_bone_arm
 from vrmath.meshes import mesh_volume
 from vrmath.skinning import (
     Skin,
     SparseWeights,
     bind_pose,
-    candy_wrapper_table,
     dual_quaternion_skinning,
     forward_kinematics,
     linear_blend_skinning,
     rigid_bone_dual_quaternions,
     skinning_transforms,
-    two_bone_arm,
     validate_weights,
 )
 
