@@ -158,3 +158,18 @@ def test_a_withheld_library_function_keeps_its_own_message():
     with t.example("uses vrmath's"):
         raise WithheldError("vrmath's quat_multiply is not available while this assignment is graded")
     assert t.results[0].message.startswith("vrmath's quat_multiply is not available")
+
+
+def test_an_interrupt_inside_a_hidden_check_does_not_name_its_functions():
+    """KeyboardInterrupt (the grader's timeout) stops the cell, and its traceback shows no
+    frame of the hidden check (the feedback would name the hidden helper)."""
+    import traceback
+
+    def secret_helper_name():
+        raise KeyboardInterrupt("stop")
+
+    t = Tally(1)
+    with pytest.raises(KeyboardInterrupt) as info:
+        t.check("a case", secret_helper_name)
+    frames = [f.name for f in traceback.extract_tb(info.value.__traceback__)]
+    assert "secret_helper_name" not in frames and "check" in frames and str(info.value) == "stop"

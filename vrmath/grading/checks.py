@@ -218,8 +218,11 @@ class Tally:
         except NotImplementedError as exc:
             self.results.append(_Result(label, kind, False, False, explain(exc)))
             return
-        except Exception:  # a wrong answer may well crash; KeyboardInterrupt still stops
+        except Exception:  # a wrong answer may well crash
             ok = False
+        except BaseException as exc:    # the grader's interrupt (a timeout) must stop the cell,
+            # but without the frames of the hidden check: a traceback would name its functions
+            raise exc.with_traceback(None) from None
         self.results.append(_Result(label, kind, False, ok))
 
     def shares(self) -> dict[str, float]:
