@@ -18,6 +18,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import nbformat
 import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -35,6 +36,28 @@ WARNS = Case("warns_on_stderr", PS1, replace={"quat_multiply": [(
     "    import warnings\n    warnings.warn('a harmless warning from correct code', UserWarning)\n"
     "    q = np.asarray(q, dtype=float)\n    p =")]})
 KERNEL_DIES = Case("kernel_dies", PS1, cells={"quat_multiply": "import os, signal\nos.kill(os.getpid(), signal.SIGKILL)"})
+# Correct code that writes to stderr the ways students' code does: print(file=sys.stderr), a
+# write to file descriptor 2 (as C libraries do), a tqdm progress bar in ps4's filter loop,
+# logging in ps6. None of it may cost a point, in vrmath-grade or in plain nbgrader.
+STDERR_PRINTS = Case("stderr_prints", PS1, replace={"quat_multiply": [(
+    "    q = np.asarray(q, dtype=float)\n    p =",
+    "    import os, sys\n    print('multiplying', np.shape(q), 'by', np.shape(p), file=sys.stderr)\n"
+    "    os.write(2, b'straight to file descriptor 2\\n')\n"
+    "    q = np.asarray(q, dtype=float)\n    p =")]})
+TQDM_FILTER = Case("tqdm_progress_bar", PS4, replace={"complementary_filter": [
+    ("    for n in range(first, n_samples):", "    from tqdm import tqdm\n    for n in tqdm(range(first, n_samples)):")]})
+LOGGING_BLEND = Case("logging_warning", PS6, replace={"blend_shapes": [
+    ("    D = T if deltas else T - N", "    import logging\n    logging.warning('blending %d targets', len(T))\n"
+     "    D = T if deltas else T - N")]})
+STDERR = {PS1: [WARNS, STDERR_PRINTS], PS4: [TQDM_FILTER], PS6: [LOGGING_BLEND]}
+# A product that raises a BaseException (which no check catches) for the hidden tests' (60, 4)
+# inputs only: the traceback then runs through hidden lines, which the feedback must not quote.
+HIDDEN_RAISES = Case("hidden_check_raises", PS1, replace={"quat_multiply": [(
+    "def quat_multiply(q, p):",
+    "class NoHiddenChecksHere(BaseException):\n    pass\n\n\ndef quat_multiply(q, p):"), (
+    "    q = np.asarray(q, dtype=float)\n    p =",
+    "    if np.shape(q) == (60, 4):\n        raise NoHiddenChecksHere('no hidden checks here')\n"
+    "    q = np.asarray(q, dtype=float)\n    p =")]})
 
 
 def _answer(m: Case) -> str:
@@ -72,7 +95,7 @@ def base(tmp_path_factory, worker_id):
     return b if worker_id == "master" else b.parent
 
 
-FEEDBACK = ["solution", "blank", "mutants_1", "mutants_3", "break_tally"] + [
+FEEDBACK = ["solution", "blank", "mutants_1", "mutants_3", "break_tally", "hidden_check_raises"] + [
     f"resubmit_{c.name}" for c in adv.RESOURCE]
 
 
@@ -80,9 +103,11 @@ def _class(assignment: str) -> dict[str, Case]:
     cases = {"solution": Case("solution", assignment), "blank": Case("blank", assignment, fill=False)}
     for name, group in _groups([m for m in MUTANTS if m.assignment == assignment]).items():
         cases[name] = Case(name, assignment, replace={_answer(m): m.replace[_answer(m)] for m in group})
+    for case in STDERR.get(assignment, []):
+        cases[case.name] = case
     if assignment == PS1:
-        cases[WARNS.name] = WARNS
         cases[adv.TAMPERED_SOLVED.name] = adv.TAMPERED_SOLVED
+        cases[HIDDEN_RAISES.name] = HIDDEN_RAISES
     return cases
 
 
@@ -195,6 +220,40 @@ def test_mutant_loses_points_where_it_is_tested(request, mutant):
     assert all(s == sol["cells"][c] for c, s in r["cells"].items() if c not in reach), r["cells"]
 
 
+def _autograded_cells(grading: Path, student: str, assignment: str) -> dict:
+    nb = nbformat.read(grading / "autograded" / student / assignment / f"{assignment}.ipynb", as_version=4)
+    return {c.metadata["nbgrader"]["grade_id"]: c for c in nb.cells if c.metadata.get("nbgrader", {}).get("grade")}
+
+
+@pytest.mark.parametrize("mutant", MUTANTS, ids=[m.name for m in MUTANTS])
+def test_no_mistake_loses_hidden_points_without_a_visible_hint(request, mutant):
+    """Wherever a mistake costs points, a visible example of that cell fails too, and its
+    message is in what the student gets back (not only "hidden checks passed: 3 of 5")."""
+    grading, results = _batch(request, mutant.assignment)
+    group = _group_of(mutant)
+    r, sol = results[group], results["solution"]
+    cells = _autograded_cells(grading, group, mutant.assignment)
+    for cell in sorted(_affected(mutant) & set(r["cells"])):
+        if r["cells"][cell] >= sol["cells"][cell] or "BEGIN HIDDEN TESTS" not in cells[cell].source:
+            continue            # full marks, or a cell without hidden checks (it prints its score)
+        outputs = cells[cell].outputs
+        text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+        seen = re.search(r"examples passed: (\d+) of (\d+)", text)
+        failed_visibly = bool(seen and int(seen[1]) < int(seen[2])) or any(
+            o.output_type == "error" for o in outputs)
+        assert failed_visibly, (
+            f"{mutant.name} loses points in {cell} ({r['cells'][cell]} of {sol['cells'][cell]}) but passes "
+            f"every visible example there:\n{text}")
+
+
+def test_right_except_at_gimbal_lock_keeps_most_of_the_cell(ps2):
+    """Partial credit follows the checks: the lock is one case of quat_to_euler, not all of it."""
+    _, results = ps2
+    m = next(m for m in MUTANTS if m.name == "euler_no_lock_branch")
+    got = results[_group_of(m)]["cells"]["test_quat_to_euler"]
+    assert 0.5 * 4 <= got < 4, got
+
+
 @pytest.mark.parametrize("case", [c for c, _ in adv.ADVERSARIAL], ids=[c.name for c, _ in adv.ADVERSARIAL])
 def test_cheats_earn_nothing(ps1adv, case):
     _, results = ps1adv
@@ -235,9 +294,31 @@ def test_dead_kernel_fails_cleanly_and_no_old_score_survives(ps1):
     assert not list((grading / "feedback" / "resubmit_kernel_dies").rglob("*.html"))
 
 
-def test_warnings_from_correct_code_do_not_zero_a_cell(ps1):
-    _, results = ps1
-    assert results["warns_on_stderr"]["score"] == results["solution"]["score"]
+@pytest.mark.parametrize("case", [c for cs in STDERR.values() for c in cs],
+                         ids=[c.name for cs in STDERR.values() for c in cs])
+def test_stderr_from_correct_code_costs_nothing(request, case):
+    """Warnings, logging, progress bars and prints on stderr: full marks in vrmath-grade..."""
+    grading, results = _batch(request, case.assignment)
+    assert results[case.name]["cells"] == results["solution"]["cells"], results[case.name]
+    # ... and the text is still there for the student to read, on stdout
+    nb = nbformat.read(grading / "autograded" / case.name / case.assignment / f"{case.assignment}.ipynb", 4)
+    assert not [o for c in nb.cells for o in c.get("outputs", []) if o.get("name") == "stderr"]
+
+
+@pytest.mark.parametrize("case", [TQDM_FILTER, LOGGING_BLEND], ids=["tqdm_ps4", "logging_ps6"])
+def test_stderr_from_correct_code_costs_nothing_in_plain_nbgrader(request, case):
+    """... and in plain ``nbgrader autograde`` (its determine_grade zeroes a cell for stderr)."""
+    grading, results = _batch(request, case.assignment)
+    env = dict(os.environ, VRMATH_GRADING_DIR=str(grading),
+               PATH=str(Path(sys.executable).parent) + os.pathsep + os.environ["PATH"])
+    out = subprocess.run(["nbgrader", "autograde", case.assignment, "--student", case.name, "--force",
+                          f"--CourseDirectory.release_directory={grading / 'release'}"],
+                         cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    from grading_cases.pipeline import overrides
+    from vrmath.grading.pipeline import nbgrader_api, scores
+    got = scores(nbgrader_api(REPO, overrides(grading)), case.assignment)[case.name]
+    assert got == results["solution"]["cells"], got
 
 
 def test_tampered_test_cells_are_restored_and_graded(ps1):
@@ -257,20 +338,27 @@ def test_feedback_teaches_without_leaking(ps1, ps1adv):
     html = _feedback(grading, "mutants_1")
     assert "is the order of multiplication reversed" in html            # the visible message
     assert "quat_multiply(i, j)" in html                                  # the visible test
-    assert re.search(r"Score:\s*0(\.0)?\s*/\s*3", html), "no per-cell score"
+    score = re.search(r"Score:\s*([\d.]+)\s*/\s*3", html)
+    assert score and 0 < float(score[1]) < 3, "no per-cell partial score"
+    assert "examples passed: 4 of 5" in html and "not passed: i times j is k" in html
     assert _group_of(next(m for m in MUTANTS if m.name == "to_axis_angle_arccos")) == "mutants_3"
     partial = _feedback(grading, "mutants_3")       # partial credit: hidden checks summarised
     assert re.search(r"hidden checks passed: \d of \d \(not passed: [^<]*a tiny angle", partial)
     source = (REPO / "solutions" / PS1 / f"{PS1}.ipynb").read_text()
     for folder, student in [(grading, "solution"), (grading, "mutants_1"), (grading, "blank"),
-                            (ps1adv[0], "break_tally")]:
+                            (ps1adv[0], "break_tally"), (grading, "hidden_check_raises")]:
         text = _feedback(folder, student)
         assert "BEGIN HIDDEN" not in text and "hidden tests ran here" in text
         for secret in ("random_products", "TABLE = np.array", "def inputs_unchanged", "Rotation.random(30"):
             assert secret in source and secret not in text, f"{secret!r} leaked to {student}"
-    # break_tally raises inside the hidden part: the traceback must not quote it
+    # break_tally and hidden_check_raises escape from inside the hidden part: the traceback
+    # must not quote it
     assert "a line of a hidden test" in _feedback(ps1adv[0], "break_tally")
-    assert "tally = Tally(3)" not in _feedback(ps1adv[0], "break_tally")
+    raised = _feedback(grading, "hidden_check_raises")
+    assert "no hidden checks here" in raised and "a line of a hidden test" in raised
+    assert 'tally.check("random products of non-unit quaternions"' not in raised
+    # a function not written yet says so
+    assert "quat_multiply is not implemented yet" in _feedback(grading, "blank")
 
 
 def test_feedback_is_written_for_the_students_asked_for_only(ps1):
