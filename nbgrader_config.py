@@ -9,12 +9,11 @@ autograded notebooks, the feedback and the gradebook live in the grading folder
 import os
 from pathlib import Path
 
-from vrmath.grading import grading_dir
-from vrmath.grading.feedback import HideHiddenTests
-from nbgrader.preprocessors import (CheckCellMetadata, ClearOutput, DeduplicateIds, GetGrades,
+from vrmath.grading import GRADEBOOK, RELEASE_DIR, SOURCE_DIR, grading_dir
+from vrmath.grading.feedback import feedback_config
+from nbgrader.preprocessors import (CheckCellMetadata, ClearOutput, DeduplicateIds,
                                     OverwriteCells, OverwriteKernelspec)
 from vrmath.grading.repair import RepairMetadata
-from nbconvert.preprocessors import CSSHTMLHeaderPreprocessor
 
 c = get_config()  # noqa: F821 (injected by traitlets)
 
@@ -23,14 +22,14 @@ GRADING = grading_dir(ROOT)   # creates it (nbgrader does not create the db's fo
 
 c.CourseDirectory.course_id = "vrmath"
 c.CourseDirectory.root = str(ROOT)
-c.CourseDirectory.source_directory = "solutions"
-c.CourseDirectory.release_directory = "exercises"
+c.CourseDirectory.source_directory = SOURCE_DIR
+c.CourseDirectory.release_directory = RELEASE_DIR
 c.CourseDirectory.submitted_directory = str(GRADING / "submitted")
 c.CourseDirectory.autograded_directory = str(GRADING / "autograded")
 c.CourseDirectory.feedback_directory = str(GRADING / "feedback")
 # sqlite on local disk; a class hub on Kubernetes names a PostgreSQL database instead
 # (deploy/README.md): sqlite must never sit on NFS.
-c.CourseDirectory.db_url = os.environ.get("VRMATH_GRADEBOOK_URL") or "sqlite:///" + str(GRADING / "gradebook.db")
+c.CourseDirectory.db_url = os.environ.get("VRMATH_GRADEBOOK_URL") or "sqlite:///" + str(GRADING / GRADEBOOK)
 # Stray modules next to a submitted notebook (numpy.py, sitecustomize.py, *.pth, ...) would
 # be imported by the grading kernel instead of the real ones: never copy them.
 c.CourseDirectory.ignore = [
@@ -59,6 +58,7 @@ c.IgnorePattern.pattern = r"(?s).*"      # matches every text, the empty one too
 c.OverwriteCells.add_missing_cells = True
 c.Autograde.sanitize_preprocessors = [
     ClearOutput, DeduplicateIds, OverwriteKernelspec, RepairMetadata, OverwriteCells, CheckCellMetadata]
-# Students see their score per cell, the visible tests and the failure messages, never
-# the hidden tests (nor their lines quoted in tracebacks).
-c.GenerateFeedback.preprocessors = [GetGrades, CSSHTMLHeaderPreprocessor, HideHiddenTests]
+# Students see every test cell by name with its score and why, the visible tests and the
+# failure messages, never the hidden tests (nor their lines quoted in tracebacks); maths is
+# rendered offline (MathML, no CDN).  The same settings as vrmath-grade's feedback.
+c.merge(feedback_config())

@@ -394,3 +394,13 @@ def test_plain_nbgrader_autograde_still_works(ps2):
     from vrmath.grading.pipeline import nbgrader_api, scores
     got = scores(nbgrader_api(REPO, overrides(grading)), PS2)["solution"]
     assert sum(got.values()) == 9, got
+    # plain generate_feedback uses nbgrader_config.py: the same teaching feedback as
+    # vrmath-grade, its maths offline (no script from a CDN), no hidden tests
+    out = subprocess.run(["nbgrader", "generate_feedback", PS2, "--student", "solution", "--force",
+                          f"--CourseDirectory.release_directory={grading / 'release'}"],
+                         cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    html = _feedback(grading, "solution")
+    assert not re.search(r"<script[^>]+src=[\"']https?://", html), "feedback loads a script from the web"
+    assert "MathJax.js" not in html and "cdn" not in html.lower(), "feedback still loads MathJax"
+    assert "BEGIN HIDDEN" not in html and "test_quat_to_euler" in html
