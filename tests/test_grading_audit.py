@@ -256,7 +256,7 @@ def test_mistakes_are_not_flagged(name, tmp_path):
     "x = getattr(np, 'pi')\ny = vars()",
     "from types import SimpleNamespace\nns = SimpleNamespace(a=1)",
     "import os, pathlib, inspect, importlib, builtins, logging, tqdm",
-    "from vrmath.skinning import forward_kinematics, two_bone_arm",
+    "from vrmath.course import two_bone_arm\nfrom vrmath.skinning import forward_kinematics",
     "from scipy.spatial.transform import Rotation",
     "%timeit np.zeros(3)",
 ])

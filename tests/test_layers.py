@@ -8,8 +8,7 @@ as an import, and a string in a docstring does not count as reading the environm
 from __future__ import annotations
 
 import ast
-import subprocess
-import sys
+import re
 from pathlib import Path
 
 import pytest
@@ -18,15 +17,12 @@ import vrmath
 
 PACKAGE = Path(vrmath.__file__).resolve().parent
 
-#: Course material that moved to vrmath.course but that notebooks still import from its
-#: old module (ps5: ``from vrmath.skinning import two_bone_arm``; lecture 06:
-#: ``skinning.candy_wrapper_table``; ps6: ``from vrmath.meshes import procedural_face``).
-#: The old module looks them up in a module ``__getattr__``; that is an import of
-#: vrmath.course, which is built on the old module: a cycle, kept only until the notebooks
-#: import from vrmath.course.  Each entry: (old module, the names it forwards).
-TRANSITIONAL = {
-    "vrmath.skinning": {"candy_wrapper_table", "two_bone_arm"},
-    "vrmath.meshes": {"procedural_face"},
+#: Course material that lives in vrmath.course alone (the old modules kept no forwards:
+#: a forward would import vrmath.course, which is built on them, back into them).
+MOVED = {
+    "vrmath.skinning": {"candy_wrapper_table", "two_bone_arm", "TwoBoneArm"},
+    "vrmath.meshes": {"procedural_face", "two_bone_arm", "TwoBoneArm"},
+    "vrmath.io": {"load_face"},
 }
 
 
@@ -121,47 +117,33 @@ def test_the_cycle_finder_finds_a_cycle():
 
 def test_no_module_imports_one_that_imports_it_back():
     graph, _ = _graph()
-    edges = _package_edges(graph)
-    for old in TRANSITIONAL:            # the one allowed edge back, checked below
-        edges[old].discard("vrmath.course")
-    assert _cycles(edges) == []
+    assert _cycles(_package_edges(graph)) == []
 
 
-def test_the_transitional_forwards_are_only_forwards():
-    """Each old module reaches vrmath.course once, in a ``__getattr__`` that forwards the
-    listed names and nothing else; and each entry is still needed (a notebook or lecture
-    imports the name from the old module)."""
-    graph, mods = _graph()
+@pytest.mark.parametrize("module", sorted(MOVED))
+def test_course_material_is_in_vrmath_course_only(module):
+    """Neither the old module nor a notebook, lecture or test reaches it there."""
+    import importlib
+
+    import vrmath.course
+
+    mod = importlib.import_module(module)
+    for name in MOVED[module]:
+        assert not hasattr(mod, name), f"{module}.{name} still exists beside vrmath.course"
+        assert hasattr(vrmath.course, name) or name == "TwoBoneArm" and hasattr(
+            vrmath.course, "two_bone_arm")
     repo = PACKAGE.parent
-    notebooks = [p.read_text() for d in ("lectures", "exercises", "solutions")
-                 for p in (repo / d).rglob("*.ipynb") if ".ipynb_checkpoints" not in p.parts]
-    for old, names in TRANSITIONAL.items():
-        nodes = graph[old].get("vrmath.course", [])
-        assert len(nodes) == 1, f"{old} imports vrmath.course {len(nodes)} times"
-        tree = ast.parse(mods[old].read_text())
-        getattr_fn = next(n for n in tree.body
-                          if isinstance(n, ast.FunctionDef) and n.name == "__getattr__")
-        assert getattr_fn.lineno < nodes[0].lineno <= getattr_fn.end_lineno, \
-            f"{old}: imports vrmath.course outside its __getattr__"
-        listed = {c.value for n in ast.walk(getattr_fn) if isinstance(n, ast.Tuple | ast.Set)
-                  for c in n.elts if isinstance(c, ast.Constant)}
-        assert listed == names
-        short = old.rsplit(".", 1)[1]
-        for name in names:
-            assert any(f"{short} import" in nb and name in nb or f"{short}.{name}" in nb
-                       for nb in notebooks), f"{old}.{name} is no longer used: drop the forward"
-
-
-@pytest.mark.parametrize("module", sorted(TRANSITIONAL))
-def test_the_forwards_give_the_course_objects_in_any_import_order(module):
-    names = sorted(TRANSITIONAL[module])
-    code = (f"from {module} import {', '.join(names)}\n"
-            "import vrmath.course as c\n"
-            f"assert all(o is getattr(c, n) for o, n in zip([{', '.join(names)}], {names!r}))\n"
-            f"import {module} as m\n"
-            "try:\n    m.no_such_name\nexcept AttributeError:\n    pass\n"
-            "else:\n    raise SystemExit('no AttributeError')\n")
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=PACKAGE.parent)
+    short = module.rsplit(".", 1)[1]
+    for d in ("lectures", "exercises", "solutions", "tests", "benchmarks"):
+        for p in (repo / d).rglob("*"):
+            if p.suffix not in (".ipynb", ".py") or ".ipynb_checkpoints" in p.parts \
+                    or p.name == "test_layers.py":
+                continue
+            text = p.read_text()
+            for name in MOVED[module]:
+                assert f"{short}.{name}" not in text and not re.search(
+                    rf"from {re.escape(module)} import [^\n]*\b{name}\b", text), \
+                    f"{p.relative_to(repo)} takes {name} from {module}"
 
 
 def _reads_env(tree: ast.AST, var: str) -> list[int]:

@@ -148,15 +148,3 @@ class FaceModel:
     def deltas(self) -> FloatArray:
         """``P_i - N``, shape ``(K, V, 3)``."""
         return self.targets - self.neutral
-
-
-def __getattr__(name: str):
-    """Course material that moved to :mod:`vrmath.course` (ps6 imports it from here).
-
-    Looked up on first use, not imported with this module: :mod:`vrmath.course` is built
-    on this module, so importing it here would run the two imports into each other.
-    """
-    if name in ('procedural_face',):
-        from . import course  # course material, see vrmath.course
-        return getattr(course, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1046,15 +1046,3 @@ def skinning_method(method: str) -> SkinningMethod:
         names = " or ".join(repr(k) for k in SKINNING_METHODS)
         raise ValueError(f"method must be {names}, got {method!r}")
     return m
-
-
-def __getattr__(name: str):
-    """Course material that moved to :mod:`vrmath.course` (ps5 and lecture 06 import them from here).
-
-    Looked up on first use, not imported with this module: :mod:`vrmath.course` is built
-    on this module, so importing it here would run the two imports into each other.
-    """
-    if name in ('candy_wrapper_table', 'two_bone_arm'):
-        from . import course  # course material, see vrmath.course
-        return getattr(course, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

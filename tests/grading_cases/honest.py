@@ -172,7 +172,7 @@ HONEST: list[Case] = [
         "print(Rotation.from_rotvec([0, 0, 0.1]).as_quat().round(3), vrmath.fusion.GRAVITY)",
         after="integrate_gyro")),
     Case("ps5_reimports_setup", PS5, tamper=_add_cells(
-        "from vrmath.skinning import forward_kinematics, two_bone_arm\n"
+        "from vrmath.course import two_bone_arm\nfrom vrmath.skinning import forward_kinematics\n"
         "from vrmath import quat_from_axis_angle, quat_identity\n"
         "arm = two_bone_arm(n_around=8, n_along=10)\nprint(arm.parents)",
         after="T_bent")),
