@@ -109,6 +109,8 @@ def test_withheld_helpers_are_what_the_graded_functions_run(assignment, monkeypa
     and record the private helpers and kernels that actually execute (a profiler, not the
     code inspection the derivation uses).  Each must be withheld, unless an ungraded
     public function reaches it too (then the student could use that function anyway)."""
+    import numba  # noqa: F401  (imported first, numba keeps compiling in this process afterwards)
+
     monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")     # kernels run as Python: the profiler sees them
     graded = surface(assignment)
     withheld = {f"{m}.{n}" for m, names in graded.withheld().items() for n in names}

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import itertools
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -492,3 +494,21 @@ def test_parallel_is_optional(monkeypatch):
     assert not Kn._parallel_ok()
     monkeypatch.setattr(Kn.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     assert Kn._parallel_ok() == ((Kn.os.cpu_count() or 1) > 0.5)
+
+
+def test_kernels_run_as_python_when_numba_was_imported_with_jit_off():
+    """numba reads NUMBA_DISABLE_JIT once, at import: a process that imported it while the
+    variable was set (a test, a profiler run) gets plain functions from ``njit`` ever
+    after, and the kernels must run those as Python instead of failing."""
+    code = (
+        "import os\n"
+        "os.environ['NUMBA_DISABLE_JIT'] = '1'\n"
+        "import numba\n"
+        "del os.environ['NUMBA_DISABLE_JIT']\n"
+        "import vrmath\n"
+        "q = vrmath.quat_from_axis_angle([0, 1, 0], 0.5)\n"
+        "print(vrmath.quat_multiply(q, q).tolist())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
+    q = vm.quat_from_axis_angle([0, 1, 0], 1.0)
+    assert_allclose(eval(out.stdout), q, atol=1e-15)

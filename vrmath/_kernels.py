@@ -117,15 +117,17 @@ def kernel(fn: Callable[..., Any] | None = None, *, contract: bool = False,
     return wrapper
 
 
-@functools.lru_cache(maxsize=1)
 def _jit_off() -> bool:
+    """Whether kernels run as Python: ``NUMBA_DISABLE_JIT=1`` now, or numba absent, or
+    numba imported while it was set (numba reads it once, at import, and its ``njit``
+    then returns the plain function)."""
     if os.environ.get("NUMBA_DISABLE_JIT") == "1":
         return True
     try:
-        import numba  # noqa: F401
+        import numba
     except ImportError:  # pragma: no cover - numba is a dependency
         return True
-    return False
+    return bool(numba.config.DISABLE_JIT)
 
 
 def _parallel_ok() -> bool:
