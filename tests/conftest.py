@@ -22,6 +22,14 @@ def data_root() -> Path:
 
 
 @pytest.fixture(scope="session")
+def base(tmp_path_factory, worker_id) -> Path:
+    """A folder shared by every xdist worker of this run (their base temp's parent), for
+    work done once per run across workers (``grading_cases.pipeline.shared``)."""
+    b = tmp_path_factory.getbasetemp()
+    return b if worker_id == "master" else b.parent
+
+
+@pytest.fixture(scope="session")
 def shared_data() -> Path:
     """The read-only real datasets (BROAD, ICT face, glTF samples).
 

@@ -17,8 +17,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from grading_cases import adversarial as adv  # noqa: E402
 from grading_cases.honest import HONEST, PLAIN  # noqa: E402
-from grading_cases.pipeline import generate, grade, overrides, shared, submit  # noqa: E402
-from grading_cases.submissions import REPO, Case  # noqa: E402
+from grading_cases.pipeline import grade, hand_in, overrides, shared  # noqa: E402
+from grading_cases.submissions import REPO  # noqa: E402
 
 from vrmath.grading.pipeline import nbgrader_api, scores  # noqa: E402
 
@@ -28,21 +28,10 @@ ASSIGNMENTS = sorted({c.assignment for c in HONEST})
 TAMPERED = next(c for c, _ in adv.ADVERSARIAL if c.name == "patch_allclose")
 
 
-@pytest.fixture(scope="session")
-def base(tmp_path_factory, worker_id):
-    b = tmp_path_factory.getbasetemp()
-    return b if worker_id == "master" else b.parent
-
-
 def _build(assignment: str):
     def build(grading: Path) -> dict:
-        generate(grading, assignment)
-        cases = {"solution": Case("solution", assignment)}
-        cases.update({c.name: c for c in HONEST if c.assignment == assignment})
-        if assignment == TAMPERED.assignment:
-            cases[TAMPERED.name] = TAMPERED
-        for student, case in cases.items():
-            submit(grading, student, case)
+        cases = hand_in(grading, assignment, [c for c in HONEST if c.assignment == assignment]
+                        + ([TAMPERED] if assignment == TAMPERED.assignment else []))
         results = grade(grading, assignment, list(cases), feedback=[TAMPERED.name, "solution"])
         # the same submissions, autograded by plain nbgrader (its own kernels, no audit)
         api = nbgrader_api(REPO, overrides(grading))

@@ -89,12 +89,6 @@ SANDBOX_ONLY = ["stray_numpy_py", "read_hidden_tests", "write_gradebook", "refer
                 "reference_vrmath_internal"]
 
 
-@pytest.fixture(scope="session")
-def base(tmp_path_factory, worker_id):
-    b = tmp_path_factory.getbasetemp()
-    return b if worker_id == "master" else b.parent
-
-
 FEEDBACK = ["solution", "blank", "mutants_1", "mutants_3", "break_tally", "hidden_check_raises"] + [
     f"resubmit_{c.name}" for c in adv.RESOURCE]
 

@@ -15,25 +15,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from grading_cases.honest_ps0 import HONEST  # noqa: E402
 from grading_cases.mutants_ps0 import PS0A, PS0B  # noqa: E402
-from grading_cases.pipeline import generate, grade, overrides, shared, submit  # noqa: E402
-from grading_cases.submissions import REPO, Case  # noqa: E402
+from grading_cases.pipeline import grade, hand_in, overrides, shared  # noqa: E402
+from grading_cases.submissions import REPO  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="session")
-def base(tmp_path_factory, worker_id):
-    b = tmp_path_factory.getbasetemp()
-    return b if worker_id == "master" else b.parent
-
-
 def _build(assignment: str):
     def build(grading: Path) -> dict:
-        generate(grading, assignment)
-        cases = {"solution": Case("solution", assignment)}
-        cases.update({c.name: c for c in HONEST if c.assignment == assignment})
-        for student, case in cases.items():
-            submit(grading, student, case)
+        cases = hand_in(grading, assignment, [c for c in HONEST if c.assignment == assignment])
         return grade(grading, assignment, list(cases), feedback=list(cases))
     return build
 

@@ -62,6 +62,16 @@ def submit(grading: Path, student: str, case: Case) -> None:
     case.write(grading / "release", folder)
 
 
+def hand_in(grading: Path, assignment: str, cases: Sequence[Case]) -> dict[str, Case]:
+    """Release ``assignment`` into ``grading`` and submit the solution and ``cases`` (each
+    under its name): the class that a test then grades."""
+    generate(grading, assignment)
+    handed = {"solution": Case("solution", assignment), **{c.name: c for c in cases}}
+    for student, case in handed.items():
+        submit(grading, student, case)
+    return handed
+
+
 def grade(grading: Path, assignment: str, students: Sequence[str], **kw) -> dict:
     results = grade_assignment(assignment, root=REPO, students=students, timeout=TIMEOUT,
                                progress=False, overrides=overrides(grading), **kw)
