@@ -106,8 +106,8 @@ class TwoBoneArm:
             Local unit quaternions of the upper arm (about the shoulder) and of the
             forearm relative to the upper arm (about the elbow).
         """
-        s = as_float_array(shoulder, "shoulder", last=4)
-        e = as_float_array(elbow, "elbow", last=4)
+        s = as_float_array(shoulder, "shoulder", shape=(..., 4))
+        e = as_float_array(elbow, "elbow", shape=(..., 4))
         lead = np.broadcast_shapes(s.shape[:-1], e.shape[:-1])
         q = np.stack([np.broadcast_to(s, lead + (4,)), np.broadcast_to(e, lead + (4,))], -2)
         G = forward_kinematics(self.parents, q, self.rest_translations)

@@ -54,7 +54,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _dq(x: ArrayLike, name: str, *, unit: bool = False) -> FloatArray:
-    a = as_float_array(x, name, last=8)
+    a = as_float_array(x, name, shape=(..., 8))
     check_finite(a, name)
     if unit:
         check_unit(a[..., :4], f"{name}[..., :4] (the real part)")
@@ -119,8 +119,8 @@ def dq_from_rt(q: ArrayLike, t: ArrayLike) -> FloatArray:
     >>> dq_from_rt([1, 0, 0, 0], [2, 4, 6])           # a pure translation
     array([1., 0., 0., 0., 0., 1., 2., 3.])
     """
-    qa = as_float_array(q, "q", last=4)
-    ta = as_float_array(t, "t", last=3)
+    qa = as_float_array(q, "q", shape=(..., 4))
+    ta = as_float_array(t, "t", shape=(..., 3))
     check_finite(qa, "q")
     check_finite(ta, "t")
     check_unit(qa, "q")
@@ -277,7 +277,7 @@ def dq_transform_points(dq: ArrayLike, points: ArrayLike) -> FloatArray:
     array([0., 1., 1.])
     """
     a = _dq(dq, "dq", unit=True)
-    p = as_float_array(points, "points", last=3)
+    p = as_float_array(points, "points", shape=(..., 3))
     check_finite(p, "points")
     return _move(a[..., :4], a[..., 4:], p)
 
@@ -312,7 +312,7 @@ def dq_from_matrix(M: ArrayLike, *, name: str = "M") -> FloatArray:
     >>> dq_from_matrix(np.eye(4))
     array([1., 0., 0., 0., 0., 0., 0., 0.])
     """
-    Ma = as_float_array(M, name, last2=(4, 4))
+    Ma = as_float_array(M, name, shape=(..., 4, 4))
     check_finite(Ma, name)
     check_rotation_matrix(Ma[..., :3, :3], f"{name}[..., :3, :3]")
     return dq_from_rt(quat_from_matrix(Ma[..., :3, :3]), Ma[..., :3, 3])

@@ -57,7 +57,7 @@ class GimbalLockWarning(UserWarning):
 
 
 def _angles(angles: ArrayLike) -> NDArray[np.float64]:
-    a = as_float_array(angles, "angles", last=3)
+    a = as_float_array(angles, "angles", shape=(..., 3))
     check_finite(a, "angles")
     return a
 
@@ -84,7 +84,7 @@ def euler_to_quat(angles: ArrayLike, seq: str) -> NDArray[np.float64]:
     array([0.707107, 0.      , 0.707107, 0.      ])
     """
     (i, j, k), intrinsic = check_seq(seq)
-    a = as_float_array(angles, "angles", last=3)
+    a = as_float_array(angles, "angles", shape=(..., 3))
     rows = np.ascontiguousarray(a.reshape(-1, 3))
     out = np.empty((rows.shape[0], 4))
     # the kernel checks the angles as it reads them (no separate pass over memory)
@@ -143,7 +143,7 @@ def quat_to_euler(q: ArrayLike, seq: str, *, lock_tol: float = LOCK_TOL) -> NDAr
     array([ 0.3, -0.2,  0.1])
     """
     (i, j, k), intrinsic = check_seq(seq)
-    qa = as_float_array(q, "q", last=4)
+    qa = as_float_array(q, "q", shape=(..., 4))
     tol = float(lock_tol)
     if not (0.0 <= tol < 0.5):
         raise ValueError(f"lock_tol must be in [0, 0.5) radians, got {lock_tol!r}")

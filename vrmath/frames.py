@@ -67,7 +67,7 @@ def enu_to_yup_vectors(v: ArrayLike) -> NDArray[np.float64]:
     >>> enu_to_yup_vectors([0.0, 0.0, 9.81])              # gravity's reaction points up
     array([0.  , 9.81, 0.  ])
     """
-    a = as_float_array(v, "v", last=3)
+    a = as_float_array(v, "v", shape=(..., 3))
     return a @ ENU_TO_YUP_MATRIX.T
 
 
@@ -89,7 +89,7 @@ def yup_to_enu_vectors(v: ArrayLike) -> NDArray[np.float64]:
     >>> yup_to_enu_vectors([1.0, 2.0, 3.0])
     array([ 1., -3.,  2.])
     """
-    a = as_float_array(v, "v", last=3)
+    a = as_float_array(v, "v", shape=(..., 3))
     return a @ ENU_TO_YUP_MATRIX
 
 
@@ -113,7 +113,7 @@ def enu_to_yup_orientation(q: ArrayLike) -> NDArray[np.float64]:
     >>> np.round(quat_rotate(q, [0.0, 0.0, 1.0]), 12)    # body z (ENU up) is now world +Y
     array([0., 1., 0.])
     """
-    a = as_float_array(q, "q", last=4)
+    a = as_float_array(q, "q", shape=(..., 4))
     nan_rows = np.isnan(a).any(axis=-1)
     filled = np.where(nan_rows[..., None], [1.0, 0.0, 0.0, 0.0], a)
     check_finite(filled, "q")
@@ -142,7 +142,7 @@ def to_scipy(q: ArrayLike) -> "Rotation":
     """
     from scipy.spatial.transform import Rotation
 
-    a = as_float_array(q, "q", last=4)
+    a = as_float_array(q, "q", shape=(..., 4))
     if a.ndim > 2:
         raise ValueError(f"q must have shape (4,) or (N, 4) for scipy, got {a.shape}")
     check_finite(a, "q")

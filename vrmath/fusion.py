@@ -120,7 +120,7 @@ class ImuRecording(NamedTuple):
 # input checks
 # --------------------------------------------------------------------------------------
 def _samples(x: ArrayLike, name: str) -> FloatArray:
-    a = as_float_array(x, name, last=3)
+    a = as_float_array(x, name, shape=(..., 3))
     if a.ndim != 2 or a.shape[0] < 1:
         raise ValueError(f"{name} must have shape (N, 3) with N >= 1 samples, got shape {a.shape}")
     check_finite(a, name)
@@ -207,7 +207,7 @@ def _q0(q0: ArrayLike | None, accel: FloatArray | None) -> FloatArray:
         if accel is None:
             return np.array([1.0, 0.0, 0.0, 0.0])
         return accel_tilt(accel[0])
-    q = as_float_array(q0, "q0", last=4)
+    q = as_float_array(q0, "q0", shape=(..., 4))
     if q.shape != (4,):
         raise ValueError(f"q0 must have shape (4,), got shape {q.shape}")
     check_finite(q, "q0")
@@ -310,7 +310,7 @@ def _flat(x: ArrayLike, name: str) -> FloatArray:
 
 
 def _flat_accel(accel: ArrayLike) -> FloatArray:
-    a = as_float_array(accel, "accel", last=2)
+    a = as_float_array(accel, "accel", shape=(..., 2))
     if a.ndim != 2 or a.shape[0] < 1:
         raise ValueError(
             f"accel must have shape (N, 2), columns [a_y, a_z], got shape {a.shape}"
@@ -511,7 +511,7 @@ def accel_tilt(accel: ArrayLike) -> FloatArray:
     >>> np.round(quat_rotate(accel_tilt(a), a) / 9.81, 6)  # measured up -> world up
     array([0., 1., 0.])
     """
-    a = as_float_array(accel, "accel", last=3)
+    a = as_float_array(accel, "accel", shape=(..., 3))
     check_finite(a, "accel")
     norm = np.linalg.norm(a, axis=-1)
     if np.any(norm == 0.0):
@@ -730,7 +730,7 @@ def robust_complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike
     True
     """
     g, a, d = _imu(gyro, accel, dt, _positive(gravity, "gravity", "m/s^2"))
-    bias0 = np.zeros(3) if gyro_bias is None else as_float_array(gyro_bias, "gyro_bias", last=3)
+    bias0 = np.zeros(3) if gyro_bias is None else as_float_array(gyro_bias, "gyro_bias", shape=(..., 3))
     if bias0.shape != (3,):
         raise ValueError(f"gyro_bias must have shape (3,), got shape {bias0.shape}")
     check_finite(bias0, "gyro_bias")
@@ -762,8 +762,8 @@ def robust_complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike
 # --------------------------------------------------------------------------------------
 def _pair(q_est: ArrayLike, q_ref: ArrayLike):
     """Broadcast two quaternion arrays; rows with a NaN in either are "not known"."""
-    a = as_float_array(q_est, "q_est", last=4)
-    b = as_float_array(q_ref, "q_ref", last=4)
+    a = as_float_array(q_est, "q_est", shape=(..., 4))
+    b = as_float_array(q_ref, "q_ref", shape=(..., 4))
     try:
         a, b = np.broadcast_arrays(a, b)
     except ValueError:
@@ -863,7 +863,7 @@ def align_heading(q_est: ArrayLike, q_ref: ArrayLike, mask: ArrayLike | None = N
     True
     """
     psi0 = heading_offset(q_est, q_ref, mask)
-    a = as_float_array(q_est, "q_est", last=4)
+    a = as_float_array(q_est, "q_est", shape=(..., 4))
     return quat_multiply(quat_from_axis_angle(WORLD_UP, psi0), a)
 
 
@@ -1031,7 +1031,7 @@ def simulate_imu(orientations: ArrayLike, sampling_rate: float, *,
     >>> rec.gyro[3].round(6), rec.accel[3].round(5)
     (array([0., 1., 0.]), array([0.     , 9.80665, 0.     ]))
     """
-    q = as_float_array(orientations, "orientations", last=4)
+    q = as_float_array(orientations, "orientations", shape=(..., 4))
     if q.ndim != 2 or q.shape[0] < 2:
         raise ValueError(f"orientations must have shape (N, 4) with N >= 2, got shape {q.shape}")
     check_finite(q, "orientations")
@@ -1046,7 +1046,7 @@ def simulate_imu(orientations: ArrayLike, sampling_rate: float, *,
     w[0] = w[1]
     lin = np.zeros((n, 3))
     if positions is not None:
-        p = as_float_array(positions, "positions", last=3)
+        p = as_float_array(positions, "positions", shape=(..., 3))
         if p.shape != (n, 3):
             raise ValueError(f"positions must have shape ({n}, 3) like orientations, got {p.shape}")
         check_finite(p, "positions")

@@ -58,7 +58,7 @@ def mesh_volume(vertices: ArrayLike, faces: ArrayLike) -> float | FloatArray:
     >>> round(mesh_volume(cube_corner, [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]), 12)
     0.166666666667
     """
-    P = as_float_array(vertices, "vertices", last=3)
+    P = as_float_array(vertices, "vertices", shape=(..., 3))
     check_finite(P, "vertices")
     f = _faces(faces, P.shape[-2])
     a, b, c = P[..., f[:, 0], :], P[..., f[:, 1], :], P[..., f[:, 2], :]
@@ -95,7 +95,7 @@ def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> FloatArray:
     >>> vertex_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])[0]
     array([0., 0., 1.])
     """
-    P = np.ascontiguousarray(as_float_array(vertices, "vertices", last=3))
+    P = np.ascontiguousarray(as_float_array(vertices, "vertices", shape=(..., 3)))
     if P.ndim != 2:
         raise ValueError(f"vertices must have shape (V, 3), got {P.shape}")
     check_finite(P, "vertices")

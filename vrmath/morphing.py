@@ -40,7 +40,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _positions(x: ArrayLike, name: str) -> FloatArray:
-    a = as_float_array(x, name, last=3)
+    a = as_float_array(x, name, shape=(..., 3))
     if a.ndim != 2:
         raise ValueError(f"{name} must have shape (V, 3), got shape {a.shape}")
     check_finite(a, name)
@@ -189,7 +189,7 @@ class SparseDeltas:
 
 
 def _targets(neutral: FloatArray, targets: ArrayLike, name: str = "targets") -> FloatArray:
-    T = as_float_array(targets, name, last=3)
+    T = as_float_array(targets, name, shape=(..., 3))
     if T.ndim != 3:
         raise ValueError(f"{name} must have shape (K, V, 3), got shape {T.shape}")
     _same_topology(neutral, T, "neutral", name)

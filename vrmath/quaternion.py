@@ -74,7 +74,7 @@ def _raise_status(status: int, arrays: list[np.ndarray], names: list[str],
 
 
 def _quat(x: ArrayLike, name: str, *, unit: bool = False) -> FloatArray:
-    q = as_float_array(x, name, last=4)
+    q = as_float_array(x, name, shape=(..., 4))
     if unit:
         check_finite(q, name)
         check_unit(q, name)
@@ -276,7 +276,7 @@ def quat_from_axis_angle(axis: ArrayLike, angle: ArrayLike) -> FloatArray:
     >>> np.round(q, 6)
     array([0.707107, 0.      , 0.707107, 0.      ])
     """
-    ax = as_float_array(axis, "axis", last=3)
+    ax = as_float_array(axis, "axis", shape=(..., 3))
     an = as_float_array(angle, "angle")
     check_finite(ax, "axis")
     check_finite(an, "angle")
@@ -353,7 +353,7 @@ def quat_exp(rotvec: ArrayLike) -> FloatArray:
     >>> np.round(quat_exp([0, 0, np.pi]), 12)
     array([0., 0., 0., 1.])
     """
-    v = as_float_array(rotvec, "rotvec", last=3)
+    v = as_float_array(rotvec, "rotvec", shape=(..., 3))
     check_finite(v, "rotvec")
     theta = np.linalg.norm(v, axis=-1)
     out = np.empty(v.shape[:-1] + (4,))
@@ -415,7 +415,7 @@ def quat_rotate(q: ArrayLike, v: ArrayLike) -> FloatArray:
     array([ 0.,  0., -1.])
     """
     qa = _quat(q, "q")
-    va = as_float_array(v, "v", last=3)
+    va = as_float_array(v, "v", shape=(..., 3))
     lead, (qr, vr) = broadcast_leading([qa, va], ["q", "v"], [1, 1])
     out = np.empty(vr.shape)
     _raise_status(K.rotate(qr, vr, out), [qa, va], ["q", "v"], units=(0,))
@@ -455,7 +455,7 @@ def check_rotation_matrix(R: ArrayLike, name: str = "R") -> FloatArray:
     """
     from ._validate import ORTHO_TOL
 
-    Ra = as_float_array(R, name, last2=(3, 3))
+    Ra = as_float_array(R, name, shape=(..., 3, 3))
     check_finite(Ra, name)
     err = np.abs(Ra @ np.swapaxes(Ra, -1, -2) - np.eye(3)).max(axis=(-1, -2), initial=0.0)
     det = np.linalg.det(Ra) if Ra.size else np.ones(Ra.shape[:-2])
@@ -641,7 +641,7 @@ class Quaternion:
     __array_priority__ = 20
 
     def __init__(self, wxyz: ArrayLike) -> None:
-        self.wxyz = as_float_array(wxyz, "wxyz", last=4).copy()
+        self.wxyz = as_float_array(wxyz, "wxyz", shape=(..., 4)).copy()
 
     @classmethod
     def from_axis_angle(cls, axis: ArrayLike, angle: ArrayLike) -> "Quaternion":

@@ -222,7 +222,7 @@ def _weights_problem(idx: np.ndarray, w: np.ndarray, dense: bool, n_bones: int,
 # bone transforms
 # --------------------------------------------------------------------------------------
 def _bones(bone_transforms: ArrayLike, name: str = "bone_transforms") -> FloatArray:
-    T = as_float_array(bone_transforms, name, last2=(4, 4))
+    T = as_float_array(bone_transforms, name, shape=(..., 4, 4))
     if T.ndim != 3:
         raise ValueError(f"{name} must have shape (B, 4, 4), got shape {T.shape}")
     check_finite(T, name)
@@ -315,8 +315,8 @@ def forward_kinematics(parents: ArrayLike, rotations: ArrayLike,
     """
     par = _parents(parents)
     nb = len(par)
-    q = as_float_array(rotations, "rotations", last=4)
-    t = as_float_array(translations, "translations", last=3)
+    q = as_float_array(rotations, "rotations", shape=(..., 4))
+    t = as_float_array(translations, "translations", shape=(..., 3))
     for a, nm in ((q, "rotations"), (t, "translations")):
         if a.ndim < 2 or a.shape[-2] != nb:
             raise ValueError(
@@ -364,7 +364,7 @@ def compose_hierarchy(parents: ArrayLike, local: ArrayLike) -> FloatArray:
     array([2., 3., 1.])
     """
     par = _parents(parents)
-    La = as_float_array(local, "local", last2=(4, 4))
+    La = as_float_array(local, "local", shape=(..., 4, 4))
     if La.ndim < 3 or La.shape[-3] != len(par):
         raise ValueError(
             f"local must have shape (..., {len(par)}, 4, 4) for {len(par)} parents, got "
@@ -453,8 +453,8 @@ def skinning_transforms(pose: ArrayLike, inverse_bind: ArrayLike) -> FloatArray:
     >>> skinning_transforms(np.eye(4)[None], np.eye(4)[None]).shape
     (1, 4, 4)
     """
-    P = as_float_array(pose, "pose", last2=(4, 4))
-    Mi = as_float_array(inverse_bind, "inverse_bind", last2=(4, 4))
+    P = as_float_array(pose, "pose", shape=(..., 4, 4))
+    Mi = as_float_array(inverse_bind, "inverse_bind", shape=(..., 4, 4))
     check_finite(P, "pose")
     check_finite(Mi, "inverse_bind")
     return P @ Mi
@@ -707,13 +707,13 @@ def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragm
 # skinning
 # --------------------------------------------------------------------------------------
 def _rest(vertices: ArrayLike, normals: ArrayLike | None) -> tuple[FloatArray, FloatArray | None]:
-    P = as_float_array(vertices, "vertices", last=3)
+    P = as_float_array(vertices, "vertices", shape=(..., 3))
     if P.ndim != 2:
         raise ValueError(f"vertices must have shape (V, 3), got shape {P.shape}")
     check_finite(P, "vertices")
     N = None
     if normals is not None:
-        N = as_float_array(normals, "normals", last=3)
+        N = as_float_array(normals, "normals", shape=(..., 3))
         if N.shape != P.shape:
             raise ValueError(
                 f"normals must have the same shape as vertices {P.shape}, got {N.shape}"

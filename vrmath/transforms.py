@@ -28,7 +28,7 @@ FloatArray = NDArray[np.float64]
 
 
 def _vec3(x: ArrayLike, name: str) -> FloatArray:
-    a = as_float_array(x, name, last=3)
+    a = as_float_array(x, name, shape=(..., 3))
     check_finite(a, name)
     return a
 

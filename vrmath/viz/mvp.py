@@ -103,7 +103,7 @@ def clip_triangles(clip: ArrayLike, triangles: ArrayLike
     >>> clip_to_ndc(pts[polys[0]])[:, :2].round(3).tolist()
     [[0.0, 0.0], [1.0, 0.0], [1.0, 0.5], [0.0, 1.0]]
     """
-    c = as_float_array(clip, "clip", last=4)
+    c = as_float_array(clip, "clip", shape=(..., 4))
     tri = np.asarray(triangles)
     if tri.ndim != 2 or tri.shape[1] != 3 or not np.issubdtype(tri.dtype, np.integer):
         raise ValueError(f"triangles must be integer indices of shape (m, 3), got "

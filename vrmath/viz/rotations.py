@@ -76,7 +76,7 @@ def gimbal_orientations(angles: ArrayLike, seq: str) -> NDArray[np.float64]:
     >>> bool(np.allclose(gimbal_orientations(a, "YXZ")[2], euler_to_quat(a, "YXZ")))
     True
     """
-    a = as_float_array(angles, "angles", last=3)
+    a = as_float_array(angles, "angles", shape=(..., 3))
     if a.shape != (3,):
         raise ValueError(f"angles must have shape (3,), got {a.shape}")
     q = quat_identity()
@@ -153,7 +153,7 @@ class EulerScene(_RigidScene):
     def __init__(self, seq: str = "YXZ", angles: ArrayLike = (0.5, 0.35, 0.2),
                  window_size: tuple[int, int] = (880, 440)) -> None:
         check_seq(seq)
-        a0 = as_float_array(angles, "angles", last=3)
+        a0 = as_float_array(angles, "angles", shape=(..., 3))
         super().__init__(shape=(1, 2), window_size=window_size)
         self.seq = seq
         self.order = _rig_order(seq)
@@ -324,7 +324,7 @@ def angular_speed(q: ArrayLike, t: ArrayLike) -> tuple[NDArray[np.float64], NDAr
     >>> np.round(w, 12)                   # half a turn at constant speed: pi per unit t
     array([3.14159265, 3.14159265, 3.14159265, 3.14159265])
     """
-    qa = as_float_array(q, "q", last=4)
+    qa = as_float_array(q, "q", shape=(..., 4))
     tt = as_float_array(t, "t")
     if tt.ndim != 1 or len(tt) != len(qa) or len(tt) < 2 or np.any(np.diff(tt) <= 0):
         raise ValueError(f"t must be increasing with one value per quaternion ({len(qa)}), "

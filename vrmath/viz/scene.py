@@ -321,7 +321,7 @@ class Scene:
         """
         mesh = self.meshes[name]
         if points is not None:
-            p = as_float_array(points, "points", last=3)
+            p = as_float_array(points, "points", shape=(..., 3))
             if p.shape != (mesh.n_points, 3):
                 raise ValueError(f"points must have shape ({mesh.n_points}, 3) for mesh "
                                  f"{name!r}, got {p.shape}")
@@ -333,7 +333,7 @@ class Scene:
             normals = vertex_normals(np.asarray(mesh.points, dtype=np.float64),
                                      self._triangles(name))
         if normals is not None:
-            n = as_float_array(normals, "normals", last=3)
+            n = as_float_array(normals, "normals", shape=(..., 3))
             if "Normals" not in mesh.point_data or n.shape != (mesh.n_points, 3):
                 raise ValueError(f"normals must have shape ({mesh.n_points}, 3) and mesh "
                                  f"{name!r} must have been added with normals=True")
