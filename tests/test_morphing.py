@@ -1,9 +1,11 @@
 """Vertex morphs and blend shapes: closed forms, hypothesis properties, the ICT FaceKit head."""
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -13,6 +15,7 @@ from vrmath.morphing import (
     SparseDeltas,
     blend_shape_deltas,
     blend_shapes,
+    fit_blend_weights,
     morph,
     morph_normals,
     morph_parameter,
@@ -193,3 +196,149 @@ def test_morphing_errors():
     with pytest.raises(ValueError, match="t0 and t1 must be finite and differ"):
         morph_parameter(1.0, 2.0, 2.0)
     assert isinstance(blend_shape_deltas(N, np.ones((1, 4, 3)), sparse=True), SparseDeltas)
+
+
+# --------------------------------------------------------------------------------------
+# fitting weights to tracked points (bounded least squares)
+# --------------------------------------------------------------------------------------
+def bounded_lstsq_oracle(A, b, lo, hi):
+    """The smallest ``|A w - b|^2`` over ``lo <= w <= hi``, by trying every active set.
+
+    At the optimum each weight sits at ``lo``, at ``hi`` or is free; for the right
+    choice, the free weights solve the unconstrained problem with the others fixed (a
+    convex problem: every feasible stationary point of a face is optimal).  3^K tries.
+    """
+    K = A.shape[1]
+    best = np.inf
+    for state in itertools.product((0, 1, 2), repeat=K):
+        state = np.array(state, dtype=int)
+        w = np.where(state == 0, lo, hi).astype(float)
+        free = state == 2
+        if free.any():
+            w[free] = np.linalg.lstsq(A[:, free], b - A[:, ~free] @ w[~free], rcond=None)[0]
+            if (w[free] < lo - 1e-12).any() or (w[free] > hi + 1e-12).any():
+                continue
+        best = min(best, float(np.sum((A @ w - b) ** 2)))
+    return best
+
+
+@st.composite
+def fit_problems(draw):
+    """A small mesh, targets (some duplicated or moving no marker: rank deficient), markers
+    and tracked points, from true weights in [0, 1] (including 0 and 1) plus noise."""
+    k = draw(st.integers(1, 4))
+    v = draw(st.integers(1, 6))
+    N = draw(hnp.arrays(np.float64, (v, 3), elements=st.floats(-10, 10)))
+    D = draw(hnp.arrays(np.float64, (k, v, 3), elements=st.floats(-2, 2) | st.just(0.0)))
+    if k > 1 and draw(st.booleans()):
+        D[1] = D[0] * draw(st.sampled_from([1.0, -1.0, 0.5, 0.0]))  # dependent targets
+    markers = np.array(draw(st.lists(st.integers(0, v - 1), min_size=1, max_size=v, unique=True)))
+    w = draw(hnp.arrays(np.float64, k, elements=st.floats(0, 1) | st.sampled_from([0.0, 1.0])))
+    noise = draw(hnp.arrays(np.float64, (len(markers), 3), elements=st.floats(-1, 1)))
+    noise *= draw(st.sampled_from([0.0, 1e-3, 1.0]))
+    x = N[markers] + np.einsum("k,kmc->mc", w, D[:, markers]) + noise
+    return N, N + D, markers, x, w
+
+
+def _residual(N, P, markers, x, w):
+    return float(np.sum((blend_shapes(N, P, w)[markers] - x) ** 2))
+
+
+@settings(max_examples=150, deadline=None)
+@given(fit_problems())
+def test_fit_reaches_the_smallest_bounded_residual(problem):
+    N, P, markers, x, w_true = problem
+    w = fit_blend_weights(N, P, markers, x)
+    assert w.shape == (len(P),) and np.all((0 <= w) & (w <= 1))
+    A = (P[:, markers] - N[markers]).reshape(len(P), -1).T
+    best = bounded_lstsq_oracle(A, (x - N[markers]).ravel(), 0.0, 1.0)
+    scale = 1 + np.abs(P).max() ** 2
+    assert _residual(N, P, markers, x, w) <= best + 1e-9 * scale
+    # the true weights are feasible, so the fit explains the markers at least as well
+    assert _residual(N, P, markers, x, w) <= _residual(N, P, markers, x, w_true) + 1e-9 * scale
+
+
+@settings(max_examples=60, deadline=None)
+@given(fit_problems(), st.sampled_from([(-1.0, 2.0), (-np.inf, np.inf), (0.25, 0.5)]))
+def test_fit_with_other_bounds(problem, bounds):
+    N, P, markers, x, _ = problem
+    lo, hi = bounds
+    w = fit_blend_weights(N, P, markers, x, bounds=bounds)
+    assert np.all((lo <= w) & (w <= hi))
+    A = (P[:, markers] - N[markers]).reshape(len(P), -1).T
+    b = (x - N[markers]).ravel()
+    best = (float(np.sum((A @ np.linalg.lstsq(A, b, rcond=None)[0] - b) ** 2)) if np.isinf(lo)
+            else bounded_lstsq_oracle(A, b, lo, hi))
+    assert _residual(N, P, markers, x, w) <= best + 1e-9 * (1 + np.abs(P).max() ** 2)
+
+
+def test_fit_is_not_the_clipped_least_squares_solution():
+    # one marker, two overlapping targets: lstsq says [1, -0.5]; clipped [1, 0] leaves
+    # twice the residual of the bounded optimum [0.5, 0]
+    N, P = np.zeros((1, 3)), np.array([[[1.0, 0, 0]], [[1.0, 1, 0]]])
+    x = np.array([[0.5, -0.5, 0]])
+    A = (P - N)[:, 0].T
+    np.testing.assert_allclose(np.linalg.lstsq(A, x[0], rcond=None)[0], [1, -0.5], atol=1e-12)
+    w = fit_blend_weights(N, P, [0], x)
+    np.testing.assert_allclose(w, [0.5, 0.0], atol=1e-12)
+    assert _residual(N, P, [0], x, [1.0, 0.0]) == pytest.approx(2 * _residual(N, P, [0], x, w))
+
+
+def test_fit_frames_one_by_one_and_leaves_arguments_alone():
+    face = procedural_face(16, 24)
+    N, P = face.neutral, face.targets
+    rng = np.random.default_rng(11)
+    markers = np.flatnonzero(np.linalg.norm(P - N, axis=-1).max(0) > 1e-4)[::3]
+    W = rng.uniform(0, 1, (4, len(P)))
+    X = blend_shapes(N, P, W)[:, markers] + rng.normal(0, 1e-4, (4, len(markers), 3))
+    copies = [a.copy() for a in (N, P, markers, X)]
+    got = fit_blend_weights(N, P, markers, X)
+    assert got.shape == (4, len(P))
+    for f in range(4):
+        np.testing.assert_allclose(got[f], fit_blend_weights(N, P, markers, X[f]), atol=1e-12)
+    assert all(np.array_equal(a, c) for a, c in zip((N, P, markers, X), copies))
+    np.testing.assert_allclose(fit_blend_weights(N.tolist(), P.tolist(), markers.tolist(), X[0].tolist()),
+                               got[0], atol=1e-12)
+
+
+def test_fit_recovers_the_ict_faces_weights(ict):
+    """Noiseless markers give back the weights exactly; markers jittered by 0.1 mm (the
+    file's unit is cm) give them within 0.02.  Markers: every 40th vertex any target moves
+    by more than 0.1 mm (a few hundred of 26,719, as a marker set or a depth camera's
+    landmarks would be)."""
+    N, P = ict.neutral, ict.targets
+    moves = np.linalg.norm(P - N, axis=-1).max(0) > 1e-2
+    markers = np.flatnonzero(moves)[::40]
+    rng = np.random.default_rng(3)
+    w_true = rng.uniform(0, 1, 10)
+    w_true[[1, 4]] = [0.0, 1.0]                  # on the bounds too
+    x = blend_shapes(N, P, w_true)[markers]
+    np.testing.assert_allclose(fit_blend_weights(N, P, markers, x), w_true, atol=1e-9)
+    noisy = x + rng.normal(0, 1e-2, x.shape)
+    err = np.abs(fit_blend_weights(N, P, markers, noisy) - w_true).max()
+    assert err < 0.02, err
+
+
+def test_fit_blend_weights_errors():
+    N, P = np.zeros((4, 3)), np.ones((2, 4, 3))
+    x = np.zeros((2, 3))
+    with pytest.raises(ValueError, match=r"markers must be vertex indices 0\.\.3, got indices -1\.\.2"):
+        fit_blend_weights(N, P, [-1, 2], x)
+    with pytest.raises(ValueError, match="markers must be vertex indices"):
+        fit_blend_weights(N, P, [0, 4], x)
+    with pytest.raises(ValueError, match="integer vertex indices"):
+        fit_blend_weights(N, P, [0.0, 1.0], x)
+    with pytest.raises(ValueError, match="non-empty"):
+        fit_blend_weights(N, P, np.array([], dtype=int), np.zeros((0, 3)))
+    with pytest.raises(ValueError, match=r"tracked must have shape \(2, 3\) or \(F, 2, 3\)"):
+        fit_blend_weights(N, P, [0, 1], np.zeros((3, 3)))
+    with pytest.raises(ValueError, match=r"tracked must be finite, but tracked\[1, 2\] = nan"):
+        fit_blend_weights(N, P, [0, 1], [[0, 0, 0], [0, 0, np.nan]])
+    with pytest.raises(ValueError, match="targets must be finite"):
+        bad = P.copy(); bad[0, 0, 0] = np.nan
+        fit_blend_weights(N, bad, [0, 1], x)
+    with pytest.raises(ValueError, match="same topology"):
+        fit_blend_weights(N, np.ones((2, 5, 3)), [0, 1], x)
+    for bounds in ((1.0, 0.0), (0.5, 0.5), (np.nan, 1.0)):
+        with pytest.raises(ValueError, match="lo < hi"):
+            fit_blend_weights(N, P, [0, 1], x, bounds=bounds)

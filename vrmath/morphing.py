@@ -11,6 +11,9 @@
   number of targets superpose.  ``D_i = P_i - N`` are the *deltas*; a target that moves
   only a few vertices (a blink) is best stored as sparse deltas
   (:func:`blend_shape_deltas` with ``sparse=True``).
+* **Face tracking** runs the blend backwards: :func:`fit_blend_weights` finds the
+  weights in ``[0, 1]`` whose blend best matches tracked points of the face (bounded
+  least squares).
 
 Arrays: positions ``(V, 3)``; targets ``(K, V, 3)``; weights ``(K,)`` for one frame or
 ``(F, K)`` for ``F`` frames at once (the result is then ``(F, V, 3)``).
@@ -34,6 +37,7 @@ __all__ = [
     "blend_shape_deltas",
     "SparseDeltas",
     "target_support",
+    "fit_blend_weights",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -350,3 +354,115 @@ def blend_shapes(neutral: ArrayLike, targets: Any, weights: ArrayLike, *,
         check_finite(T if not isinstance(targets, SparseDeltas) else targets.delta, "targets")
         raise ValueError("blend_shapes: the result is not finite")  # pragma: no cover
     return out[0] if w.ndim == 1 else out
+
+
+# --------------------------------------------------------------------------------------
+# fitting weights to tracked points (face tracking)
+# --------------------------------------------------------------------------------------
+def _marker_indices(markers: ArrayLike, n_vertices: int) -> NDArray[np.int64]:
+    m = np.asarray(markers)
+    if m.ndim != 1 or m.size == 0 or m.dtype.kind not in "iu":
+        raise ValueError(
+            f"markers must be a non-empty 1-D array of integer vertex indices, got "
+            f"{m.dtype} array of shape {m.shape}"
+        )
+    if m.min() < 0 or m.max() >= n_vertices:
+        raise ValueError(
+            f"markers must be vertex indices 0..{n_vertices - 1}, got indices "
+            f"{int(m.min())}..{int(m.max())}"
+        )
+    return m.astype(np.int64, copy=False)
+
+
+def fit_blend_weights(neutral: ArrayLike, targets: ArrayLike, markers: ArrayLike,
+                      tracked: ArrayLike, *,
+                      bounds: tuple[float, float] = (0.0, 1.0)) -> FloatArray:
+    """Blend-shape weights that best explain tracked marker positions (face tracking).
+
+    A tracker sees a few points of the face (markers at known vertices).  The weights
+    solve the bounded linear least-squares problem
+
+        minimise  sum_m | N[v_m] + sum_k w_k D_k[v_m] - x_m |^2
+        subject to lo <= w_k <= hi,
+
+    with ``D_k = P_k - N``: the blend of :func:`blend_shapes` is linear in ``w``, so the
+    markers' residual is ``A w - b`` with the ``K`` columns of ``A`` the targets' deltas
+    at the markers (``3 M`` numbers each) and ``b`` the markers' offsets from the neutral.
+
+    Parameters
+    ----------
+    neutral : array_like, shape (V, 3)
+    targets : array_like, shape (K, V, 3)
+        Absolute target poses ``P_k``.
+    markers : array_like of int, shape (M,)
+        The vertex index of each tracked point (0-based).
+    tracked : array_like, shape (M, 3) or (F, M, 3)
+        The tracked positions of the markers, in the mesh's units and frame; ``F``
+        frames are fitted one by one.
+    bounds : (float, float), default (0, 1)
+        ``(lo, hi)`` with ``lo < hi``, the same for every weight; ``-inf``/``inf`` for
+        none.  Trackers keep weights in ``[0, 1]``: outside it a target extrapolates
+        into poses no face makes.
+
+    Returns
+    -------
+    ndarray, shape (K,) or (F, K)
+
+    Raises
+    ------
+    ValueError
+        For mismatched shapes, marker indices that are no vertices, bounds with
+        ``lo >= hi`` or NaN, or non-finite input.
+
+    Notes
+    -----
+    The problem is convex, so its smallest residual is unique; the weights are unique
+    when the columns of ``A`` are linearly independent (every target moves some marker,
+    and no combination of targets moves the markers the way another does).  Otherwise
+    the weights of the unseen directions are not determined and one minimiser is
+    returned.  The solver is bounded-variable least squares
+    (``scipy.optimize.lsq_linear(method="bvls")``, an active-set method of Stark and
+    Parker), exact up to rounding.
+
+    Clipping the unconstrained solution into the bounds is *not* the same: when one
+    weight is held at a bound, the others must be fitted again to explain what it
+    cannot, which clipping never does (targets overlap: a smile and an open jaw both
+    move the mouth corners).
+
+    Examples
+    --------
+    >>> N = [[0.0, 0, 0]]; P = [[[1.0, 0, 0]], [[1.0, 1, 0]]]
+    >>> fit_blend_weights(N, P, [0], [[0.5, -0.5, 0]]).round(6)   # clipped lstsq: [1, 0]
+    array([0.5, 0. ])
+    >>> fit_blend_weights(N, P, [0], [[0.9, 0.3, 0]]).round(6)
+    array([0.6, 0.3])
+    """
+    from scipy.optimize import lsq_linear   # scipy.optimize costs 0.1 s to import
+
+    N = _positions(neutral, "neutral")
+    T = _targets(N, targets)
+    check_finite(T, "targets")
+    m = _marker_indices(markers, N.shape[0])
+    x = as_float_array(tracked, "tracked", shape=(..., 3))
+    if x.ndim not in (2, 3) or x.shape[-2] != m.size:
+        raise ValueError(
+            f"tracked must have shape ({m.size}, 3) or (F, {m.size}, 3): one position per "
+            f"marker, got shape {x.shape}"
+        )
+    check_finite(x, "tracked")
+    lo, hi = (float(b) for b in bounds)
+    if not lo < hi:
+        raise ValueError(f"bounds must be (lo, hi) with lo < hi, got {bounds!r}")
+    K = T.shape[0]
+    A = (T[:, m] - N[m]).reshape(K, -1).T               # (3 M, K)
+    B = (x - N[m]).reshape(-1, 3 * m.size)               # (F, 3 M)
+    out = np.empty((B.shape[0], K))
+    for f, b in enumerate(B):
+        if K == 0:
+            break
+        if np.isinf(lo) and np.isinf(hi):
+            out[f] = np.linalg.lstsq(A, b, rcond=None)[0]
+        else:
+            # (bvls may step over a bound by a rounding error: -1e-16 is no weight)
+            out[f] = np.clip(lsq_linear(A, b, bounds=(lo, hi), method="bvls").x, lo, hi)
+    return out[0] if x.ndim == 2 else out
