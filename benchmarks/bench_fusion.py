@@ -20,7 +20,7 @@ complementary filter runs at >= 4 M samples/s.  The process is pinned to one CPU
     python benchmarks/bench_fusion.py            # the four shared trials, in full
     python benchmarks/bench_fusion.py --quick    # one trial, 15,000 samples: a smoke run
 
-Data: ``$VRMATH_DATA/broad`` or ``../shared/data/broad`` beside the repository; without
+Data: ``broad/`` in :func:`vrmath.datasets.data_root` (``$VRMATH_DATA``, else ``../shared/data``); without
 either, the trials are fetched (checksummed) with :func:`vrmath.datasets.fetch_broad_trial`.
 """
 from __future__ import annotations
@@ -38,15 +38,14 @@ import numpy as np
 from vrmath import datasets, enu_to_yup_orientation, quat_normalize
 from vrmath import fusion as F
 
-REPO = Path(__file__).resolve().parents[1]
 TRIALS = ["02_undisturbed_slow_rotation_B", "07_undisturbed_fast_rotation_B",
           "16_undisturbed_fast_translation_B", "25_disturbed_tapping_B"]
 
 
 def trial_path(name: str) -> Path:
-    root = Path(os.environ.get("VRMATH_DATA") or REPO.parent / "shared" / "data") / "broad"
-    p = root / f"{name}.hdf5"
-    return p if p.is_file() else datasets.fetch_broad_trial(name, progress=True)
+    root = datasets.data_root()
+    p = root / "broad" / f"{name}.hdf5" if root is not None else None
+    return p if p is not None and p.is_file() else datasets.fetch_broad_trial(name, progress=True)
 
 
 # --------------------------------------------------------------------------------------

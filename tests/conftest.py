@@ -7,6 +7,8 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
+from vrmath.datasets import data_root  # the one policy for where the data is
+
 REPO = Path(__file__).resolve().parents[1]
 
 settings.register_profile(
@@ -14,11 +16,6 @@ settings.register_profile(
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "vrmath"))
-
-
-def data_root() -> Path:
-    """``$VRMATH_DATA`` or ``../shared/data`` beside the repository."""
-    return Path(os.environ.get("VRMATH_DATA") or REPO.parent / "shared" / "data")
 
 
 @pytest.fixture(scope="session")
@@ -36,8 +33,9 @@ def shared_data() -> Path:
     Missing data is a failure, not a skip: a skipped check must never count as passing.
     """
     root = data_root()
-    if not root.is_dir():
-        pytest.fail(f"test data not found at {root}; set VRMATH_DATA to the shared data folder")
+    if root is None:
+        where = os.environ.get("VRMATH_DATA") or "../shared/data beside the repository"
+        pytest.fail(f"test data not found at {where}; set VRMATH_DATA to the shared data folder")
     return root
 
 

@@ -72,8 +72,6 @@ def lab(tmp_path_factory):
     tracker = tmp / "user-settings" / "@jupyterlab" / "notebook-extension"
     tracker.mkdir(parents=True)
     (tracker / "tracker.jupyterlab-settings").write_text('{"windowingMode": "none"}')
-    if "VRMATH_DATA" not in env and (REPO.parent / "shared" / "data").is_dir():
-        env["VRMATH_DATA"] = str(REPO.parent / "shared" / "data")
     # JupyterLab saves what it runs: work on a copy, never on the committed lectures.
     root = tmp / "course"
     shutil.copytree(REPO / "lectures", root / "lectures",
