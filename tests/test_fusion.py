@@ -482,9 +482,11 @@ def test_kernels_run_the_same_as_plain_python():
     d = np.full(300, rec.dt)
     q0 = F.accel_tilt(rec.accel[0])
     out_jit, out_py = np.empty((300, 4)), np.empty((300, 4))
-    F._complementary_kernel(rec.gyro, rec.accel, d, 0.98, q0, out_jit)
-    F._complementary_kernel.py_func(rec.gyro, rec.accel, d, 0.98, q0, out_py)
-    np.testing.assert_allclose(out_jit, out_py, atol=1e-13)
+    for lo2, hi2 in [(0.0, np.inf), ((0.99 * F.GRAVITY) ** 2, (1.01 * F.GRAVITY) ** 2)]:
+        # no gate, and a gate that skips the correction at some of the samples
+        F._complementary_kernel(rec.gyro, rec.accel, d, 0.98, q0, lo2, hi2, out_jit)
+        F._complementary_kernel.py_func(rec.gyro, rec.accel, d, 0.98, q0, lo2, hi2, out_py)
+        np.testing.assert_allclose(out_jit, out_py, atol=1e-13)
     F._integrate_kernel(rec.gyro, d, q0, out_jit)
     F._integrate_kernel.py_func(rec.gyro, d, q0, out_py)
     np.testing.assert_allclose(out_jit, out_py, atol=1e-13)

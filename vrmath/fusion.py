@@ -65,6 +65,8 @@ __all__ = [
     "integrate_gyro",
     "accel_tilt",
     "complementary_filter",
+    "alpha_from_tau",
+    "estimate_gyro_bias",
     "robust_complementary_filter",
     "flatland_integrate_gyro",
     "flatland_accel_angle",
@@ -229,14 +231,22 @@ def _integrate_kernel(gyro, dt, q0, out):  # pragma: no cover - compiled
 
 
 @kernel
-def _complementary_kernel(gyro, accel, dt, alpha, q0, out):  # pragma: no cover - compiled
-    """The lecture's quaternion complementary filter, one sample at a time."""
+def _complementary_kernel(gyro, accel, dt, alpha, q0, lo2, hi2, out):  # pragma: no cover
+    """The lecture's quaternion complementary filter, one sample at a time; samples with
+    ``|a|^2`` outside ``[lo2, hi2]`` (the gate) get the gyro step only."""
     q = (q0[0], q0[1], q0[2], q0[3])
     for n in range(gyro.shape[0]):
         # 1. gyro step: q_gyro = q_prev q(|w| dt, w / |w|)
         q = qmul(q, gyro_step(row3(gyro, n), dt[n]))
+        a = row3(accel, n)
+        a2 = a[0] * a[0] + a[1] * a[1] + a[2] * a[2]
+        if not lo2 <= a2 <= hi2:
+            # |a| far from g: the head accelerates, the force is no measure of up
+            q = normalize4(q)
+            put4(out, n, q)
+            continue
         # 2. the accelerometer in the world frame: a_w = q_gyro a q_gyro*
-        a_world = qrot(q, row3(accel, n), 1.0)
+        a_world = qrot(q, a, 1.0)
         # 3-4. turn the fraction 1 - alpha of the way from a_w to up: q = q_c q_gyro
         c, _ = tilt_correction(a_world, 1.0 - alpha)
         q = normalize4(qmul(c, q))
@@ -529,7 +539,7 @@ def accel_tilt(accel: ArrayLike) -> FloatArray:
 
 
 def complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, alpha: float = 0.995,
-                         q0: ArrayLike | None = None) -> FloatArray:
+                         q0: ArrayLike | None = None, gate: float | None = None) -> FloatArray:
     """The lecture's quaternion complementary filter (6-axis: gyro + accelerometer).
 
     For every sample ``t``:
@@ -551,7 +561,11 @@ def complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, alpha
 
     Where it breaks: any linear acceleration (walking, a fast translation of the head,
     a tap on the headset) tilts ``a_w`` and is taken for a tilt; a gyro bias leaves a
-    steady tilt error of about ``bias * tau``.  See :func:`robust_complementary_filter`.
+    steady tilt error of about ``bias * tau``.  Two remedies the exercise ps4 practises:
+    subtract a bias measured at rest (:func:`estimate_gyro_bias`), and ``gate``: skip
+    steps 2-4 (the gyro step alone) at samples where ``| |a| - g | > gate g``, since a
+    specific force of another length than ``g`` means the head accelerates.  See also
+    :func:`robust_complementary_filter`.
 
     Parameters
     ----------
@@ -565,7 +579,11 @@ def complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, alpha
         Weight of the gyro per sample.
     q0 : array_like, shape (4,), optional
         Orientation before the first sample.  Default: the one that makes the first
-        output :func:`accel_tilt` of the first accelerometer sample (heading zero).
+        output :func:`accel_tilt` of the first accelerometer sample (heading zero),
+        whatever the gate.
+    gate : float >= 0, optional
+        The accelerometer gate, a fraction of ``g`` (:data:`GRAVITY`): samples with
+        ``| |a| - g | > gate g`` are not corrected.  Default: every sample is.
 
     Returns
     -------
@@ -576,8 +594,8 @@ def complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, alpha
     ------
     ValueError
         For NaN or infinite samples, different numbers of gyro and accel samples,
-        ``dt <= 0``, ``alpha`` outside ``[0, 1]``, or accelerations that look like they
-        are in g rather than m/s^2.
+        ``dt <= 0``, ``alpha`` outside ``[0, 1]``, a negative ``gate``, or accelerations
+        that look like they are in g rather than m/s^2.
 
     Examples
     --------
@@ -591,9 +609,102 @@ def complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, alpha
     """
     g, a, d = _imu(gyro, accel, dt)
     al = _alpha(alpha)
+    lo2, hi2 = 0.0, math.inf
+    if gate is not None:
+        if isinstance(gate, bool) or not isinstance(gate, (int, float, np.floating, np.integer)):
+            raise TypeError(f"gate must be None or a number >= 0 (a fraction of g), got "
+                            f"{type(gate).__name__}")
+        if not gate >= 0.0:
+            raise ValueError(f"gate must be >= 0 (a fraction of g: 0.1 lets |a| from 0.9 g to "
+                             f"1.1 g through), got {gate}")
+        lo2 = (GRAVITY * max(0.0, 1.0 - gate)) ** 2
+        hi2 = (GRAVITY * (1.0 + gate)) ** 2
     out = np.empty((g.shape[0], 4))
-    _complementary_kernel(g, a, d, al, _q0(q0, a) if q0 is not None else _start(g, a, d), out)
+    start = _q0(q0, a) if q0 is not None else _start(g, a, d)
+    _complementary_kernel(g, a, d, al, start, lo2, hi2, out)
+    if q0 is None:
+        out[0] = accel_tilt(a[0])     # the first output is the tilt, gated or not
     return out
+
+
+def alpha_from_tau(tau: ArrayLike, dt: ArrayLike) -> FloatArray | float:
+    """The complementary filter's ``alpha`` for the time constant ``tau``: ``tau / (tau + dt)``.
+
+    ``alpha`` is the gyro's weight per sample, so a tilt error shrinks by ``alpha`` each
+    sample: after ``t`` seconds by ``alpha^(t / dt) ~ exp(-t / tau)``.  The inverse is
+    ``tau = alpha dt / (1 - alpha)``.  ``tau = 0`` is the accelerometer alone.
+
+    Parameters
+    ----------
+    tau : float or array_like
+        Time constant(s), seconds, >= 0.
+    dt : float or array_like
+        Sample period(s), seconds, > 0; broadcasts with ``tau``.
+
+    Returns
+    -------
+    float or ndarray
+        ``alpha`` in ``[0, 1)``, a float for scalar inputs.
+
+    Examples
+    --------
+    >>> alpha_from_tau(0.49, 0.01)              # the lecture's alpha at 100 Hz
+    0.98
+    >>> round(alpha_from_tau(0.7, 1 / 285.714), 4)
+    0.995
+    """
+    t = as_float_array(tau, "tau")
+    d = as_float_array(dt, "dt")
+    check_finite(t, "tau")
+    check_finite(d, "dt")
+    if np.any(t < 0.0):
+        raise ValueError(f"tau must be >= 0 seconds (a time constant), got {t[t < 0.0].flat[0]}")
+    if np.any(d <= 0.0):
+        raise ValueError(f"dt must be > 0 seconds (the time between samples), got {d[d <= 0.0].flat[0]}")
+    try:
+        alpha = t / (t + d)
+    except ValueError:
+        raise ValueError(f"tau and dt must broadcast, got shapes {t.shape} and {d.shape}") from None
+    return float(alpha) if alpha.ndim == 0 else alpha
+
+
+def estimate_gyro_bias(gyro: ArrayLike, dt: float, rest_seconds: float) -> FloatArray:
+    """The gyro's bias: its mean over the rest at the start of a recording.
+
+    At rest the true angular rate is zero, so what the gyro reads there is its bias
+    (plus noise, which the mean averages away).  The rest segment is the first
+    ``n = round(rest_seconds / dt)`` samples; subtract the result from every sample
+    (``gyro - bias``) before filtering.
+
+    Parameters
+    ----------
+    gyro : array_like, shape (N, 3)
+        Body-frame angular rates, rad/s, at rest for the first ``rest_seconds``.
+    dt : float
+        Sample period, seconds, > 0.
+    rest_seconds : float
+        Length of the rest segment, seconds: at least one sample, at most ``N``.
+
+    Returns
+    -------
+    ndarray, shape (3,)
+        The bias, rad/s.
+
+    Examples
+    --------
+    >>> gyro = np.r_[np.tile([0.01, 0.0, -0.02], (200, 1)), np.ones((100, 3))]
+    >>> estimate_gyro_bias(gyro, 0.01, 2.0)     # 2 s at rest, then motion
+    array([ 0.01,  0.  , -0.02])
+    """
+    g = _samples(gyro, "gyro")
+    d = _positive(dt, "dt", "seconds, the time between samples")
+    rest = _positive(rest_seconds, "rest_seconds", "seconds")
+    n = round(rest / d)
+    if not 1 <= n <= g.shape[0]:
+        raise ValueError(
+            f"rest_seconds = {rest_seconds} s is {n} samples at dt = {dt} s, but the rest "
+            f"segment must hold from 1 to {g.shape[0]} samples (the recording's length)")
+    return g[:n].mean(axis=0)
 
 
 def _start(g: FloatArray, a: FloatArray, d: FloatArray) -> FloatArray:
