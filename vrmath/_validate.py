@@ -221,6 +221,8 @@ def check_same(a: np.ndarray, b: np.ndarray, na: str, nb: str, *, axis: int | No
     if axis is not None and has and unit:
         raise ValueError(f"{na} and {nb} must have the same {what}, but {na} has "
                          f"{a.shape[axis]} {unit} and {nb} has {b.shape[axis]}")
+    if axis is None:
+        raise ValueError(f"{na} must have the same shape as {nb} {b.shape}, got {a.shape}")
     raise ValueError(f"{na} and {nb} must have the same {what}, got {na} {a.shape} and "
                      f"{nb} {b.shape}")
 

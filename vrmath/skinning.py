@@ -40,7 +40,9 @@ from numpy.typing import ArrayLike, NDArray
 from ._kernels import (BAD_INDEX, BAD_WEIGHT_SUM, NEGATIVE_WEIGHT, NONFINITE, OK, ZERO_BLEND,
                        affine_point, affine_rows, chunk, chunks, cofactor_apply, device, dot4,
                        dq_point, kernel, merge, prange, put3, qrot, row3, unit3)
-from ._validate import as_float_array, check_finite, check_unit
+from ._validate import (WEIGHT_SUM_TOL, as_float_array, as_index_array, as_weights,
+                        check_finite, check_index_range, check_same, check_shape,
+                        check_unit, check_weights)
 from .dualquat import _dq, dq_from_rt
 from .quaternion import quat_from_matrix, quat_to_matrix
 
@@ -64,9 +66,6 @@ __all__ = [
 
 FloatArray = NDArray[np.float64]
 
-#: Largest accepted ``|sum_i w_i - 1|`` for one vertex's weights.
-WEIGHT_SUM_TOL = 1e-6
-
 #: Largest accepted deviation of a bone matrix's singular values from 1 (and of the
 #: departure from orthogonality) before DQS refuses it as scaled or sheared.  Looser
 #: than :data:`vrmath._validate.ORTHO_TOL` because glTF stores matrices in float32.
@@ -85,56 +84,6 @@ class SparseWeights(NamedTuple):
 # --------------------------------------------------------------------------------------
 # weights
 # --------------------------------------------------------------------------------------
-def _as_weights(weights: Any, n_vertices: int | None, n_bones: int | None,
-                name: str = "weights") -> tuple[NDArray[np.int64], FloatArray, bool]:
-    """(indices, weights, dense?) as C-contiguous arrays, with shapes checked."""
-    # a tuple is the sparse pair; a list or an array is a dense matrix (a nested list of
-    # two rows would otherwise be ambiguous)
-    if isinstance(weights, tuple):
-        if len(weights) != 2:
-            raise ValueError(
-                f"{name}: sparse weights must be a pair (indices, weights), got a tuple of "
-                f"{len(weights)} items"
-            )
-        idx_raw, w_raw = weights
-        idx = np.asarray(idx_raw)
-        if idx.dtype.kind not in "iu":
-            if idx.dtype.kind == "f" and idx.size and np.all(np.isfinite(idx)) \
-                    and np.all(idx == np.round(idx)):
-                idx = idx.astype(np.int64)
-            elif idx.size:
-                raise TypeError(
-                    f"{name}: bone indices must be integers, got dtype {idx.dtype}"
-                )
-        w = as_float_array(w_raw, f"{name} (the weights of the (indices, weights) pair)")
-        if idx.ndim != 2 or w.shape != idx.shape:
-            raise ValueError(
-                f"{name}: sparse weights must be a tuple (indices, weights) of arrays of the "
-                f"same shape (V, K), got indices {idx.shape} and weights {w.shape}"
-            )
-        dense = False
-    else:
-        w = as_float_array(weights, name)
-        if w.ndim != 2:
-            raise ValueError(
-                f"{name} must be dense weights of shape (V, B) or a tuple (indices, weights) "
-                f"of shape (V, K), got an array of shape {w.shape}"
-            )
-        idx = np.broadcast_to(np.arange(w.shape[1], dtype=np.int64), w.shape)
-        dense = True
-        if n_bones is not None and w.shape[1] != n_bones:
-            raise ValueError(
-                f"{name} must have shape (V, B) = ({w.shape[0]}, {n_bones}) with one column "
-                f"per bone ({n_bones} bone transforms), got shape {w.shape}"
-            )
-    if n_vertices is not None and w.shape[0] != n_vertices:
-        raise ValueError(
-            f"{name} must have one row per vertex ({n_vertices} vertices), got {w.shape[0]} "
-            f"rows (shape {w.shape})"
-        )
-    return idx.astype(np.int64, copy=False), np.ascontiguousarray(w), dense
-
-
 def validate_weights(weights: Any, n_bones: int | None = None, *, renormalize: bool = False,
                      tol: float = WEIGHT_SUM_TOL, name: str = "weights") -> Any:
     """Check skinning weights: finite, non-negative, valid bones, rows summing to one.
@@ -172,42 +121,10 @@ def validate_weights(weights: Any, n_bones: int | None = None, *, renormalize: b
     >>> validate_weights([[2.0, 2.0]], renormalize=True)
     array([[0.5, 0.5]])
     """
-    idx, w, dense = _as_weights(weights, None, n_bones, name)
-    check_finite(w, name)
-    neg = w < 0
-    if neg.any():
-        v, k = np.argwhere(neg)[0]
-        raise ValueError(
-            f"{name} must be non-negative, but vertex {v} has weight {w[v, k]:.6g} "
-            f"for bone {idx[v, k]}"
-        )
-    used = w != 0
-    if not dense:
-        bad = used & ((idx < 0) | (idx >= (n_bones if n_bones is not None else np.inf)))
-        if bad.any():
-            v, k = np.argwhere(bad)[0]
-            known = f", but there are {n_bones} bones (valid indices 0..{n_bones - 1})" \
-                if n_bones is not None else " (bone indices start at 0)"
-            raise ValueError(
-                f"{name}: bone index out of range: vertex {v} refers to bone {idx[v, k]}{known}"
-            )
-    s = w.sum(axis=1)
-    if renormalize:
-        if np.any(s <= 0):
-            v = int(np.argmin(s > 0))
-            raise ValueError(
-                f"{name}: vertex {v} has all weights zero, so it follows no bone and cannot "
-                "be renormalised"
-            )
-        w = w / s[:, None]
-    else:
-        off = np.abs(s - 1.0)
-        if np.any(off > tol):
-            v = int(np.argmax(off))
-            raise ValueError(
-                f"{name}: the weights of each vertex must sum to 1 (within {tol:g}), but vertex "
-                f"{v} sums to {s[v]:.9g}; pass renormalize=True to divide by the sums"
-            )
+    idx, w, dense = as_weights(weights, name, n_bones=n_bones)
+    w = check_weights(w, name, indices=None if dense else idx, n_bones=n_bones,
+                      tol=None if renormalize else tol, renormalize=renormalize,
+                      hint="; pass renormalize=True to divide by the sums")
     return w if dense else SparseWeights(np.ascontiguousarray(idx), w)
 
 
@@ -222,9 +139,7 @@ def _weights_problem(idx: np.ndarray, w: np.ndarray, dense: bool, n_bones: int,
 # bone transforms
 # --------------------------------------------------------------------------------------
 def _bones(bone_transforms: ArrayLike, name: str = "bone_transforms") -> FloatArray:
-    T = as_float_array(bone_transforms, name, shape=(..., 4, 4))
-    if T.ndim != 3:
-        raise ValueError(f"{name} must have shape (B, 4, 4), got shape {T.shape}")
+    T = as_float_array(bone_transforms, name, ("B", 4, 4))
     check_finite(T, name)
     bottom = np.abs(T[:, 3, :] - [0.0, 0.0, 0.0, 1.0]).max(axis=1, initial=0.0)
     if np.any(bottom > 1e-9):
@@ -315,13 +230,8 @@ def forward_kinematics(parents: ArrayLike, rotations: ArrayLike,
     """
     par = _parents(parents)
     nb = len(par)
-    q = as_float_array(rotations, "rotations", shape=(..., 4))
-    t = as_float_array(translations, "translations", shape=(..., 3))
-    for a, nm in ((q, "rotations"), (t, "translations")):
-        if a.ndim < 2 or a.shape[-2] != nb:
-            raise ValueError(
-                f"{nm} must have shape (..., {nb}, {a.shape[-1]}) for {nb} bones, got {a.shape}"
-            )
+    q = as_float_array(rotations, "rotations", (..., nb, 4), why=f" for {nb} bones")
+    t = as_float_array(translations, "translations", (..., nb, 3), why=f" for {nb} bones")
     check_finite(q, "rotations")
     check_finite(t, "translations")
     check_unit(q, "rotations")
@@ -364,12 +274,7 @@ def compose_hierarchy(parents: ArrayLike, local: ArrayLike) -> FloatArray:
     array([2., 3., 1.])
     """
     par = _parents(parents)
-    La = as_float_array(local, "local", shape=(..., 4, 4))
-    if La.ndim < 3 or La.shape[-3] != len(par):
-        raise ValueError(
-            f"local must have shape (..., {len(par)}, 4, 4) for {len(par)} parents, got "
-            f"shape {La.shape}"
-        )
+    La = as_float_array(local, "local", (..., len(par), 4, 4), why=f" for {len(par)} parents")
     G = np.empty_like(La)
     for i in _topological_order(par):
         G[..., i, :, :] = La[..., i, :, :] if par[i] < 0 else G[..., par[i], :, :] @ La[..., i, :, :]
@@ -377,10 +282,7 @@ def compose_hierarchy(parents: ArrayLike, local: ArrayLike) -> FloatArray:
 
 
 def _parents(parents: ArrayLike) -> NDArray[np.int64]:
-    p = np.asarray(parents)
-    if p.ndim != 1 or (p.size and p.dtype.kind not in "iu"):
-        raise ValueError(f"parents must be a 1-D array of integer bone indices, got {p!r}")
-    p = p.astype(np.int64)
+    p = as_index_array(parents, "parents", ("B",), why=" (a parent bone index per bone)")
     bad = (p < -1) | (p >= len(p)) | (p == np.arange(len(p)))
     if bad.any():
         i = int(np.argmax(bad))
@@ -707,17 +609,12 @@ def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragm
 # skinning
 # --------------------------------------------------------------------------------------
 def _rest(vertices: ArrayLike, normals: ArrayLike | None) -> tuple[FloatArray, FloatArray | None]:
-    P = as_float_array(vertices, "vertices", shape=(..., 3))
-    if P.ndim != 2:
-        raise ValueError(f"vertices must have shape (V, 3), got shape {P.shape}")
+    P = as_float_array(vertices, "vertices", ("V", 3))
     check_finite(P, "vertices")
     N = None
     if normals is not None:
-        N = as_float_array(normals, "normals", shape=(..., 3))
-        if N.shape != P.shape:
-            raise ValueError(
-                f"normals must have the same shape as vertices {P.shape}, got {N.shape}"
-            )
+        N = as_float_array(normals, "normals")
+        check_same(N, P, "normals", "vertices")
         check_finite(N, "normals")
         N = np.ascontiguousarray(N)
     return np.ascontiguousarray(P), N
@@ -810,7 +707,7 @@ class Skin:
 
     def __init__(self, vertices: ArrayLike, weights: Any, *, normals: ArrayLike | None = None):
         self._P, self._N = _rest(vertices, normals)
-        idx, w, dense = _as_weights(weights, self._P.shape[0], None)
+        idx, w, dense = as_weights(weights, n_vertices=self._P.shape[0])
         validate_weights(w if dense else (idx, w), w.shape[1] if dense else None)
         used = w != 0
         self.n_vertices = self._P.shape[0]
@@ -836,18 +733,12 @@ class Skin:
             T = _bones(bone_transforms)      # explains what is wrong, or converts
         n = T.shape[0]
         if (n != self.n_bones) if self._dense else (n < self.n_bones):
-            if self._dense:
-                raise ValueError(
-                    f"weights must have shape (V, B) = ({self.n_vertices}, {n}) with one "
-                    f"column per bone ({n} bone transforms), got shape "
-                    f"({self.n_vertices}, {self.n_bones})"
-                )
-            bad = (self._idx >= n) & (self._w != 0)
-            v, k = np.argwhere(bad)[0]
-            raise ValueError(
-                f"weights: bone index out of range: vertex {v} refers to bone "
-                f"{self._idx[v, k]}, but there are {n} bones (valid indices 0..{n - 1})"
-            )
+            if self._dense:  # the skin keeps the non-zero columns only: its dense shape
+                check_shape(np.broadcast_to(0.0, (self.n_vertices, self.n_bones)), "weights",
+                            ("V", "B"), sizes={"B": n},
+                            why=f" with one column per bone ({n} bone transforms)")
+            check_index_range(self._idx, "weights", n, used=self._w != 0, row="vertex",
+                              item=("bone", "bones"))
         return T
 
     def lbs(self, bone_transforms: ArrayLike):
@@ -944,7 +835,7 @@ def linear_blend_skinning(vertices: ArrayLike, weights: Any, bone_transforms: Ar
     """
     P, N = _rest(vertices, normals)
     T = _bones(bone_transforms)
-    idx, w, dense = _as_weights(weights, P.shape[0], T.shape[0])
+    idx, w, dense = as_weights(weights, n_vertices=P.shape[0], n_bones=T.shape[0])
     return _lbs(P, N, idx, w, dense, T)
 
 
@@ -996,7 +887,7 @@ def dual_quaternion_skinning(vertices: ArrayLike, weights: Any, bone_transforms:
     """
     P, N = _rest(vertices, normals)
     Q = _bone_dqs(bone_transforms, rigid_tol, _bones)
-    idx, w, dense = _as_weights(weights, P.shape[0], len(Q))
+    idx, w, dense = as_weights(weights, n_vertices=P.shape[0], n_bones=len(Q))
     return _dqs(P, N, idx, w, dense, Q)
 
 
