@@ -34,6 +34,13 @@ def _colored(mesh: Any, rgb: tuple[int, int, int]) -> Any:
     return mesh
 
 
+def _creased(mesh: Any, feature_angle: float) -> Any:
+    """Point normals split at edges sharper than ``feature_angle`` (degrees), so flat
+    parts shade flat; the models are built with outward faces, so nothing is reoriented."""
+    return mesh.compute_normals(cell_normals=False, split_vertices=True, feature_angle=feature_angle,
+                                auto_orient_normals=False, consistent_normals=False)
+
+
 def airplane(length: float = 2.0) -> Any:
     """A small procedural airplane, nose along ``-Z``, fin up ``+Y``, right wing ``+X``.
 
@@ -72,8 +79,7 @@ def airplane(length: float = 2.0) -> Any:
         _colored(pv.Box((-0.015 * s, 0.015 * s, 0.0, 0.4 * s, 0.68 * s, 0.95 * s)), _FIN),
     ]
     mesh = parts[0].merge(parts[1:], merge_points=False)
-    mesh = mesh.compute_normals(cell_normals=False, split_vertices=True, feature_angle=35.0,
-                                auto_orient_normals=False, consistent_normals=False)
+    mesh = _creased(mesh, 35.0)
     return mesh
 
 
@@ -142,8 +148,7 @@ def gimbal_ring(axis: int, radius: float, tube: float = 0.035, color: Any = None
                1: quat_from_axis_angle([1, 0, 0], -np.pi / 2),
                2: np.array([1.0, 0.0, 0.0, 0.0])}[axis]
     ring.points = quat_rotate(to_axis, np.asarray(ring.points, dtype=np.float64))
-    return ring.compute_normals(cell_normals=False, split_vertices=True, feature_angle=60.0,
-                                auto_orient_normals=False, consistent_normals=False)
+    return _creased(ring, 60.0)
 
 
 def axis_triad(length: float = 1.0) -> Any:
@@ -177,5 +182,4 @@ def axis_triad(length: float = 1.0) -> Any:
                                         tip_length=0.22, tip_radius=0.06, shaft_radius=0.022,
                                         tip_resolution=16, shaft_resolution=12), rgb))
     mesh = arrows[0].merge(arrows[1:], merge_points=False)
-    return mesh.compute_normals(cell_normals=False, split_vertices=True, feature_angle=60.0,
-                                auto_orient_normals=False, consistent_normals=False)
+    return _creased(mesh, 60.0)
