@@ -7,6 +7,7 @@ traceback from deep inside numpy.
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any
 
 import numpy as np
@@ -154,8 +155,8 @@ def as_real(x: Any, name: str, *, what: str = "", positive: bool = False,
             allow_inf: bool = False) -> float:
     """One real number (``what`` says of what, e.g. ``" of seconds"``), finite unless
     ``allow_inf``, and > 0 if ``positive``; a bool is not a number here."""
-    if isinstance(x, (bool, np.bool_, str, bytes)) or not np.isscalar(x) and not (
-            isinstance(x, np.ndarray) and x.ndim == 0):
+    if isinstance(x, (bool, np.bool_)) or not (isinstance(x, numbers.Real) or (
+            isinstance(x, np.ndarray) and x.ndim == 0 and x.dtype.kind in "iuf")):
         raise TypeError(f"{name} must be a real number{what}, got {type(x).__name__} {x!r}")
     try:
         v = float(x)

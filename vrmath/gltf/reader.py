@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._validate import check_index_range
 from ..skinning import compose_hierarchy
 from ._binary import Document, load, read_accessor
 
@@ -244,18 +245,8 @@ def _mesh(doc: Document, mi: int, m: Any) -> GltfMesh:
                  f"{sorted(n_targets)}")
     weights = m.get("weights")
     if weights is not None:
-        weights = _weight_vector(doc, weights, prims[0].n_targets, f"mesh {mi} weights")
+        weights = _vector(doc, weights, prims[0].n_targets, f"mesh {mi} weights", _PER_TARGET)
     return GltfMesh(m.get("name") or f"mesh{mi}", prims, weights)
-
-
-def _weight_vector(doc: Document, w: Any, n_targets: int, where: str) -> FloatArray:
-    try:
-        a = np.asarray(w, dtype=float)
-    except (TypeError, ValueError):
-        doc.fail(f"{where} must be a list of numbers, got {w!r}")
-    if a.shape != (n_targets,) or not np.all(np.isfinite(a)):
-        doc.fail(f"{where} must be {n_targets} finite numbers (one per morph target), got {w!r}")
-    return a
 
 
 def _primitive(doc: Document, pr: dict, where: str) -> GltfPrimitive:
@@ -336,18 +327,22 @@ def _node(doc: Document, ni: int, meshes: list[GltfMesh]) -> GltfNode:
     weights = None
     if "weights" in n:
         nt = meshes[mesh].primitives[0].n_targets if mesh is not None else 0
-        weights = _weight_vector(doc, n["weights"], nt, f"{where} weights")
+        weights = _vector(doc, n["weights"], nt, f"{where} weights", _PER_TARGET)
     return GltfNode(n.get("name") or f"node{ni}", -1, list(n.get("children", [])), mesh, skin,
                     trs[0], trs[1][[3, 0, 1, 2]], trs[2], matrix, weights)
 
 
-def _vector(doc: Document, v: Any, n: int, where: str) -> FloatArray:
+_PER_TARGET = " (one per morph target)"
+
+
+def _vector(doc: Document, v: Any, n: int, where: str, why: str = "") -> FloatArray:
+    """A JSON array of ``n`` finite numbers (a node's TRS or matrix, morph weights)."""
     try:
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
         a = None
     if a is None or a.shape != (n,) or not np.all(np.isfinite(a)):
-        doc.fail(f"{where} must be {n} finite numbers, got {v!r}")
+        doc.fail(f"{where} must be {n} finite numbers{why}, got {v!r}")
     return a
 
 
@@ -404,11 +399,9 @@ def _check_skinned_meshes(doc: Document, nodes: list[GltfNode], meshes: list[Glt
             if n.skin is None:
                 doc.fail(f"node {ni} has a mesh with JOINTS_0/WEIGHTS_0 but no skin: the "
                          "joints are indices into a skin that is missing")
-            nj = len(skins[n.skin].joints)
-            used = prim.joints[prim.weights != 0]
-            if used.size and used.max() >= nj:
-                doc.fail(f"mesh {n.mesh} primitive {pi} refers to joint {used.max()}, but skin "
-                         f"{n.skin} has {nj} joints")
+            check_index_range(prim.joints, f"{doc.name}: JOINTS_n of mesh {n.mesh} primitive "
+                              f"{pi} (skin {n.skin})", len(skins[n.skin].joints),
+                              used=prim.weights != 0, row="vertex", item=("joint", "joints"))
 
 
 # ---- animations -----------------------------------------------------------------------

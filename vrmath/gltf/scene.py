@@ -10,7 +10,6 @@ interval, and a rotation so interpolated is normalised afterwards.
 """
 from __future__ import annotations
 
-import numbers
 from dataclasses import fields
 from typing import Any, Callable
 
@@ -18,7 +17,8 @@ import numpy as np
 
 from ..morphing import blend_shapes
 from ..quaternion import quat_normalize, quat_to_matrix, slerp
-from ..skinning import compose_hierarchy, skinning_method, validate_weights
+from .._validate import as_real, as_weights, check_weights
+from ..skinning import compose_hierarchy, skinning_method
 from .reader import (FloatArray, GltfAnimation, GltfChannel, GltfDocument, GltfPrimitive,
                      GltfSkin, read_document)
 
@@ -31,14 +31,7 @@ WEIGHT_SUM_TOL = 1e-3
 
 def _check_time(time: Any) -> float | None:
     """``time`` as a float (seconds), or None; a clear error for anything else."""
-    if time is None:
-        return None
-    if isinstance(time, bool) or not isinstance(time, numbers.Real):
-        raise TypeError(f"time must be a real number of seconds or None, got "
-                        f"{type(time).__name__} {time!r}")
-    if not np.isfinite(time):
-        raise ValueError(f"time must be finite, got {time!r}")
-    return float(time)
+    return None if time is None else as_real(time, "time", what=" of seconds or None")
 
 
 def hermite(v0: FloatArray, b0: FloatArray, v1: FloatArray, a1: FloatArray, dt: float,
@@ -296,10 +289,11 @@ def _morphed(prim: GltfPrimitive, weights: FloatArray | None) -> FloatArray:
 def _skinned(prim: GltfPrimitive, p: FloatArray, T: FloatArray, skin: Callable,
              name: str) -> FloatArray:
     """``p`` skinned with the primitive's joints and weights by the joint matrices ``T``."""
-    validate_weights((prim.joints, prim.weights), len(T), tol=WEIGHT_SUM_TOL, name=name)
+    idx, w, _ = as_weights((prim.joints, prim.weights), name, n_bones=len(T))
     # (S (p, 1)) / s with s = sum_k w_k: the stored weights' blend (see pose_mesh)
-    unit = (prim.joints, prim.weights / prim.weights.sum(axis=1, keepdims=True))
-    return skin(p, unit, T)
+    unit = check_weights(w, name, indices=idx, n_bones=len(T), tol=WEIGHT_SUM_TOL,
+                         renormalize=True)
+    return skin(p, (idx, unit), T)
 
 
 def read_gltf(path: Any) -> GltfScene:
