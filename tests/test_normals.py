@@ -114,9 +114,10 @@ def test_unused_vertices_and_zero_area_triangles_get_zero():
 def test_bad_input_is_refused_by_name():
     with pytest.raises(ValueError, match="vertices"):
         vertex_normals([[0, 0, 0], [1, 0, np.nan], [0, 1, 0]], [[0, 1, 2]])
-    with pytest.raises(ValueError, match="faces refer to vertices 0..3"):
+    with pytest.raises(ValueError, match=r"faces: vertex index out of range: face 0 refers to "
+                                         r"vertex 3, but there are 3 vertices \(valid indices 0..2\)"):
         vertex_normals(np.eye(3), [[0, 1, 3]])
-    with pytest.raises(ValueError, match="faces must be an integer array"):
+    with pytest.raises(TypeError, match="faces must be integers, got dtype float64"):
         vertex_normals(np.eye(3), [[0.0, 1.0, 2.0]])
     with pytest.raises(ValueError, match="vertices must have shape"):
         vertex_normals(np.zeros((2, 3, 3)), [[0, 1, 2]])

@@ -142,9 +142,7 @@ def to_scipy(q: ArrayLike) -> "Rotation":
     """
     from scipy.spatial.transform import Rotation
 
-    a = as_float_array(q, "q", shape=(..., 4))
-    if a.ndim > 2:
-        raise ValueError(f"q must have shape (4,) or (N, 4) for scipy, got {a.shape}")
+    a = as_float_array(q, "q", [(4,), ("N", 4)], why=" for scipy")
     check_finite(a, "q")
     check_unit(a, "q")
     return Rotation.from_quat(a[..., [1, 2, 3, 0]])

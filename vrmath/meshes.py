@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import kernel
-from ._validate import as_float_array, check_finite
+from ._validate import as_float_array, as_index_array, check_finite, check_index_range
 
 __all__ = [
     "FaceModel",
@@ -27,14 +27,9 @@ FloatArray = NDArray[np.float64]
 
 
 def _faces(faces: ArrayLike, n_vertices: int) -> NDArray[np.int64]:
-    f = np.asarray(faces)
-    if f.ndim != 2 or f.shape[1] != 3 or (f.size and f.dtype.kind not in "iu"):
-        raise ValueError(f"faces must be an integer array of shape (F, 3), got {f.shape} {f.dtype}")
-    if f.size and (f.min() < 0 or f.max() >= n_vertices):
-        raise ValueError(
-            f"faces refer to vertices {f.min()}..{f.max()}, but there are {n_vertices} vertices"
-        )
-    return f.astype(np.int64, copy=False)
+    f = as_index_array(faces, "faces", ("F", 3), why=" (three vertex indices per triangle)")
+    check_index_range(f, "faces", n_vertices, row="face", item=("vertex", "vertices"))
+    return f
 
 
 def mesh_volume(vertices: ArrayLike, faces: ArrayLike) -> float | FloatArray:
@@ -58,7 +53,7 @@ def mesh_volume(vertices: ArrayLike, faces: ArrayLike) -> float | FloatArray:
     >>> round(mesh_volume(cube_corner, [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]), 12)
     0.166666666667
     """
-    P = as_float_array(vertices, "vertices", shape=(..., 3))
+    P = as_float_array(vertices, "vertices", (..., "V", 3))
     check_finite(P, "vertices")
     f = _faces(faces, P.shape[-2])
     a, b, c = P[..., f[:, 0], :], P[..., f[:, 1], :], P[..., f[:, 2], :]
@@ -95,9 +90,7 @@ def vertex_normals(vertices: ArrayLike, faces: ArrayLike) -> FloatArray:
     >>> vertex_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])[0]
     array([0., 0., 1.])
     """
-    P = np.ascontiguousarray(as_float_array(vertices, "vertices", shape=(..., 3)))
-    if P.ndim != 2:
-        raise ValueError(f"vertices must have shape (V, 3), got {P.shape}")
+    P = np.ascontiguousarray(as_float_array(vertices, "vertices", ("V", 3)))
     check_finite(P, "vertices")
     f = np.ascontiguousarray(_faces(faces, P.shape[0]))
     out = np.zeros_like(P)

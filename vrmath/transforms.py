@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_float_array, check_finite
+from ._validate import as_float_array, check_finite, check_shape
 from .quaternion import check_rotation_matrix, quat_to_matrix
 
 __all__ = [
@@ -81,10 +81,9 @@ def scaling(s: ArrayLike) -> FloatArray:
     array([2., 2., 2., 1.])
     """
     sa = _scalar(s, "s")
+    check_shape(sa, "s", [(), (..., 3)])
     if sa.ndim == 0:
         sa = np.full(3, float(sa))
-    elif sa.shape[-1] != 3:
-        raise ValueError(f"s must be a scalar or have shape (..., 3), got shape {sa.shape}")
     out = np.zeros(sa.shape[:-1] + (4, 4))
     out[..., 0, 0], out[..., 1, 1], out[..., 2, 2] = sa[..., 0], sa[..., 1], sa[..., 2]
     out[..., 3, 3] = 1.0
@@ -110,16 +109,10 @@ def rotation_matrix_4x4(q_or_R: ArrayLike) -> FloatArray:
     >>> np.round(rotation_matrix_4x4([0, 0, 1, 0]) @ [1, 0, 0, 1], 12)   # half turn about Y
     array([-1.,  0.,  0.,  1.])
     """
-    a = as_float_array(q_or_R, "q_or_R")
-    if a.ndim >= 2 and a.shape[-2:] == (3, 3):
-        R = check_rotation_matrix(a, "q_or_R")
-    elif a.ndim >= 1 and a.shape[-1] == 4:
-        R = quat_to_matrix(a)
-    else:
-        raise ValueError(
-            "q_or_R must be quaternions of shape (..., 4) or rotation matrices of shape "
-            f"(..., 3, 3), got shape {a.shape}"
-        )
+    a = as_float_array(q_or_R, "q_or_R", [(..., 4), (..., 3, 3)],
+                       why=" (quaternions or rotation matrices)")
+    matrices = a.shape[-2:] == (3, 3)
+    R = check_rotation_matrix(a, "q_or_R") if matrices else quat_to_matrix(a)
     out = np.zeros(R.shape[:-2] + (4, 4))
     out[..., :3, :3] = R
     out[..., 3, 3] = 1.0
