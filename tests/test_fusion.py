@@ -430,7 +430,8 @@ def test_bad_imu_input(fn):
         fn(w, a, np.nan)
     with pytest.raises(ValueError, match=r"dt must be a scalar or have shape \(10,\)"):
         fn(w, a, np.full(9, 0.01))
-    with pytest.raises(ValueError, match=r"gyro must have shape \(\.\.\., 3\)"):
+    with pytest.raises(ValueError, match=r"gyro must have shape \(N, 3\) with N >= 1 samples, "
+                                         r"got shape \(10, 4\)"):
         fn(np.zeros((10, 4)), a, 0.01)
     with pytest.raises(ValueError, match=r"gyro must have shape \(N, 3\)"):
         fn(np.zeros((0, 3)), a[:0], 0.01)
@@ -466,7 +467,8 @@ def test_bad_flatland_input():
         F.flatland_integrate_gyro([0.0, np.nan], 0.01)
     with pytest.raises(ValueError, match="dt must be > 0"):
         F.flatland_integrate_gyro([0.0, 1.0], 0.0)
-    with pytest.raises(ValueError, match=r"accel must have shape \(\.\.\., 2\)"):
+    with pytest.raises(ValueError, match=r"accel must have shape \(N, 2\) with N >= 1 samples, "
+                                         r"columns \[a_y, a_z\], got shape \(3, 3\)"):
         F.flatland_accel_angle(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="units of g"):
         F.flatland_accel_angle([[1.0, 0.0]])

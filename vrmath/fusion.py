@@ -46,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import (conj, gyro_step, kernel, low_pass, normalize4, put3, put4, qmul, qrot,
                        row3, tilt_correction)
-from ._validate import as_float_array, check_finite, check_unit
+from ._validate import as_float_array, as_real, check_finite, check_same, check_shape, check_unit
 from .frames import WORLD_UP
 from .quaternion import (
     quat_conjugate,
@@ -122,21 +122,15 @@ class ImuRecording(NamedTuple):
 # input checks
 # --------------------------------------------------------------------------------------
 def _samples(x: ArrayLike, name: str) -> FloatArray:
-    a = as_float_array(x, name, shape=(..., 3))
-    if a.ndim != 2 or a.shape[0] < 1:
-        raise ValueError(f"{name} must have shape (N, 3) with N >= 1 samples, got shape {a.shape}")
+    a = as_float_array(x, name, ("N", 3), at_least={"N": 1}, why=" samples")
     check_finite(a, name)
     return np.ascontiguousarray(a)
 
 
 def _dt(dt: ArrayLike, n: int) -> FloatArray:
-    d = as_float_array(dt, "dt")
+    d = as_float_array(dt, "dt", [(), (n,)], why=" (one period per sample)")
     if d.ndim == 0:
         d = np.full(n, float(d))
-    elif d.shape != (n,):
-        raise ValueError(
-            f"dt must be a scalar or have shape ({n},) (one period per sample), got shape {d.shape}"
-        )
     check_finite(d, "dt")
     if np.any(d <= 0.0):
         i = int(np.argmax(d <= 0.0))
@@ -174,11 +168,7 @@ def _check_accel_units(a: FloatArray, gravity: float) -> None:
 def _imu(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike, gravity: float = GRAVITY):
     g = _samples(gyro, "gyro")
     a = _samples(accel, "accel")
-    if g.shape[0] != a.shape[0]:
-        raise ValueError(
-            f"gyro and accel must have the same number of samples, got gyro {g.shape} and "
-            f"accel {a.shape}"
-        )
+    check_same(g, a, "gyro", "accel", axis=0, what="number of samples")
     _check_accel_units(a, gravity)
     return g, a, _dt(dt, g.shape[0])
 
@@ -195,13 +185,7 @@ def _alpha(alpha: float) -> float:
 
 
 def _positive(x: float, name: str, what: str, allow_inf: bool = False) -> float:
-    try:
-        v = float(x)
-    except (TypeError, ValueError):
-        raise TypeError(f"{name} must be a number ({what}), got {type(x).__name__}") from None
-    if not (v > 0.0 and (math.isfinite(v) or (allow_inf and v == math.inf))):
-        raise ValueError(f"{name} must be a {'' if allow_inf else 'finite '}number > 0 ({what}), got {x}")
-    return v
+    return as_real(x, name, what=f" ({what})", positive=True, allow_inf=allow_inf)
 
 
 def _q0(q0: ArrayLike | None, accel: FloatArray | None) -> FloatArray:
@@ -209,9 +193,7 @@ def _q0(q0: ArrayLike | None, accel: FloatArray | None) -> FloatArray:
         if accel is None:
             return np.array([1.0, 0.0, 0.0, 0.0])
         return accel_tilt(accel[0])
-    q = as_float_array(q0, "q0", shape=(..., 4))
-    if q.shape != (4,):
-        raise ValueError(f"q0 must have shape (4,), got shape {q.shape}")
+    q = as_float_array(q0, "q0", (4,))
     check_finite(q, "q0")
     check_unit(q, "q0")
     return q / np.linalg.norm(q)
@@ -312,19 +294,14 @@ def _robust_kernel(gyro, accel, dt, q0, qi0, params, out, bias_out):  # pragma: 
 # flatland: one axis, angles
 # --------------------------------------------------------------------------------------
 def _flat(x: ArrayLike, name: str) -> FloatArray:
-    a = as_float_array(x, name)
-    if a.ndim != 1 or a.shape[0] < 1:
-        raise ValueError(f"{name} must have shape (N,) with N >= 1 samples, got shape {a.shape}")
+    a = as_float_array(x, name, ("N",), at_least={"N": 1}, why=" samples")
     check_finite(a, name)
     return a
 
 
 def _flat_accel(accel: ArrayLike) -> FloatArray:
-    a = as_float_array(accel, "accel", shape=(..., 2))
-    if a.ndim != 2 or a.shape[0] < 1:
-        raise ValueError(
-            f"accel must have shape (N, 2), columns [a_y, a_z], got shape {a.shape}"
-        )
+    a = as_float_array(accel, "accel", ("N", 2), at_least={"N": 1},
+                       why=" samples, columns [a_y, a_z]")
     check_finite(a, "accel")
     _check_accel_units(np.column_stack([np.zeros(len(a)), a]), GRAVITY)
     return a
@@ -431,11 +408,7 @@ def flatland_complementary_filter(omega: ArrayLike, accel: ArrayLike, dt: ArrayL
     """
     w = _flat(omega, "omega")
     a = _flat_accel(accel)
-    if a.shape[0] != w.shape[0]:
-        raise ValueError(
-            f"omega and accel must have the same number of samples, got omega {w.shape} and "
-            f"accel {a.shape}"
-        )
+    check_same(w, a, "omega", "accel", axis=0, what="number of samples")
     d = _dt(dt, w.shape[0])
     al = _alpha(alpha)
     th_acc = np.arctan2(-a[:, 1], a[:, 0])
@@ -841,9 +814,7 @@ def robust_complementary_filter(gyro: ArrayLike, accel: ArrayLike, dt: ArrayLike
     True
     """
     g, a, d = _imu(gyro, accel, dt, _positive(gravity, "gravity", "m/s^2"))
-    bias0 = np.zeros(3) if gyro_bias is None else as_float_array(gyro_bias, "gyro_bias", shape=(..., 3))
-    if bias0.shape != (3,):
-        raise ValueError(f"gyro_bias must have shape (3,), got shape {bias0.shape}")
+    bias0 = np.zeros(3) if gyro_bias is None else as_float_array(gyro_bias, "gyro_bias", (3,))
     check_finite(bias0, "gyro_bias")
     params = np.array([
         _positive(tau_acc, "tau_acc", "seconds"),
@@ -1058,8 +1029,7 @@ def _mask(mask: ArrayLike, shape: tuple[int, ...]) -> NDArray[np.bool_]:
     m = np.asarray(mask)
     if m.dtype != np.bool_:
         raise TypeError(f"mask must be an array of bool, got dtype {m.dtype}")
-    if m.shape != shape:
-        raise ValueError(f"mask must have shape {shape}, got shape {m.shape}")
+    check_shape(m, "mask", shape)
     return m
 
 
@@ -1084,9 +1054,7 @@ def rmse(err: ArrayLike, mask: ArrayLike | None = None) -> float:
     >>> round(rmse([3.0, np.nan, 4.0, 100.0], mask=np.array([True, True, True, False])), 6)
     3.535534
     """
-    e = as_float_array(err, "err")
-    if e.ndim != 1:
-        raise ValueError(f"err must have shape (N,), got shape {e.shape}")
+    e = as_float_array(err, "err", ("N",))
     valid = np.isfinite(e)
     if mask is not None:
         valid &= _mask(mask, e.shape)
@@ -1142,9 +1110,7 @@ def simulate_imu(orientations: ArrayLike, sampling_rate: float, *,
     >>> rec.gyro[3].round(6), rec.accel[3].round(5)
     (array([0., 1., 0.]), array([0.     , 9.80665, 0.     ]))
     """
-    q = as_float_array(orientations, "orientations", shape=(..., 4))
-    if q.ndim != 2 or q.shape[0] < 2:
-        raise ValueError(f"orientations must have shape (N, 4) with N >= 2, got shape {q.shape}")
+    q = as_float_array(orientations, "orientations", ("N", 4), at_least={"N": 2})
     check_finite(q, "orientations")
     check_unit(q, "orientations")
     q = quat_normalize(q)
@@ -1157,17 +1123,13 @@ def simulate_imu(orientations: ArrayLike, sampling_rate: float, *,
     w[0] = w[1]
     lin = np.zeros((n, 3))
     if positions is not None:
-        p = as_float_array(positions, "positions", shape=(..., 3))
-        if p.shape != (n, 3):
-            raise ValueError(f"positions must have shape ({n}, 3) like orientations, got {p.shape}")
+        p = as_float_array(positions, "positions", (n, 3), why=" like orientations")
         check_finite(p, "positions")
         if n >= 3:
             lin = np.gradient(np.gradient(p, dt, axis=0), dt, axis=0)
     force_world = lin + _positive(gravity, "gravity", "m/s^2") * WORLD_UP
     accel = quat_rotate(quat_conjugate(q), force_world)
-    b = as_float_array(gyro_bias, "gyro_bias")
-    if b.shape not in ((), (3,)):
-        raise ValueError(f"gyro_bias must be a number or have shape (3,), got shape {b.shape}")
+    b = as_float_array(gyro_bias, "gyro_bias", [(), (3,)])
     check_finite(b, "gyro_bias")
     rng = np.random.default_rng(seed)
     gyro = w + b
