@@ -62,7 +62,7 @@ def vrmath_robust(rec: F.ImuRecording) -> np.ndarray:
 def vqf_6d(rec: F.ImuRecording) -> np.ndarray:
     import vqf
 
-    out = vqf.VQF(rec.dt).updateBatch(rec.gyro, rec.accel)
+    out = vqf.VQF(rec.dt).updateBatch(np.ascontiguousarray(rec.gyro), np.ascontiguousarray(rec.accel))
     return enu_to_yup_orientation(quat_normalize(out["quat6D"]))  # z-up world, like ENU
 
 

@@ -10,17 +10,19 @@ too slow for the test suite and is compared in ``benchmarks/bench_fusion.py``.
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
-from vrmath import (datasets, enu_to_yup_orientation, quat_conjugate,
-                    quat_exp, quat_multiply, quat_normalize)
+from vrmath import datasets, quat_conjugate, quat_exp, quat_multiply
 from vrmath import fusion as F
 
-TRIALS = ["02_undisturbed_slow_rotation_B", "07_undisturbed_fast_rotation_B",
-          "16_undisturbed_fast_translation_B", "25_disturbed_tapping_B"]
+# the peers, run exactly as the benchmark runs them
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from bench_fusion import TRIALS, imufusion_ahrs, vqf_6d  # noqa: E402
 
 #: Inclination RMSE bounds (degrees) for the lecture's filter at its default alpha, per
 #: trial.  The plain filter is expected to do badly on fast translations (the issue
@@ -132,32 +134,12 @@ def test_robust_filter_has_a_broken_twin_too(trials, shared_data):
 # --------------------------------------------------------------------------------------
 # the robust filter against the issue's targets and the peers of the same run
 # --------------------------------------------------------------------------------------
-def _vqf6d(rec):
-    import vqf
-
-    out = vqf.VQF(rec.dt).updateBatch(np.ascontiguousarray(rec.gyro), np.ascontiguousarray(rec.accel))
-    return enu_to_yup_orientation(quat_normalize(out["quat6D"]))
-
-
-def _imufusion(rec):
-    import imufusion
-
-    ahrs = imufusion.Ahrs()
-    ahrs.set_settings(imufusion.AhrsSettings(sample_rate=rec.sampling_rate))
-    gyro_deg, acc_g = np.degrees(rec.gyro), rec.accel / F.GRAVITY  # its units
-    q = np.empty((len(rec.gyro), 4))
-    for t in range(len(q)):
-        ahrs.update_no_magnetometer(gyro_deg[t], acc_g[t])
-        q[t] = ahrs.get_quaternion()
-    return enu_to_yup_orientation(quat_normalize(q))  # NWU: z up, like ENU
-
-
 @pytest.mark.parametrize("name", TRIALS)
 def test_robust_filter_meets_the_targets(trials, name):
     rec = trials[name]
     mine = score(F.robust_complementary_filter(rec.gyro, rec.accel, rec.dt), rec)
-    vqf6d = score(_vqf6d(rec), rec)
-    imuf = score(_imufusion(rec), rec)
+    vqf6d = score(vqf_6d(rec), rec)
+    imuf = score(imufusion_ahrs(rec), rec)
     plain = score(F.complementary_filter(rec.gyro, rec.accel, rec.dt), rec)
     assert mine < ROBUST_BOUND
     assert mine < 1.5 * vqf6d, f"robust {mine:.3f} deg vs VQF 6D {vqf6d:.3f} deg"
