@@ -78,9 +78,10 @@ fi
 # --- JupyterLab settings for this environment -------------------------------------------
 # One file, shared with the student image (deploy/student-image/overrides.json, which
 # the release carries as binder/overrides.json):
-# - JupyterLab 4.6 delivers widget messages on a kernel subshell thread by default; slider
-#   callbacks then render off the main thread and show black frames.  Turn that off
-#   (the kernels plugin of apputils-extension; tests/test_browser.py reads it back).
+# - Widget messages on the kernel's main thread: on a subshell thread (JupyterLab 4.6's
+#   default; 4.7 keeps them on the main thread) slider callbacks render off the main
+#   thread and show black frames.  Pinned either way (the kernels plugin of
+#   apputils-extension; tests/test_browser.py reads it back).
 # - A lecture starts its (Python 3) kernel without asking: on a busy machine JupyterLab
 #   may otherwise show a "Select Kernel" dialog before the first cell can run.
 # - No Jupyter news pop-up (it covers the scene controls) and no update check.
