@@ -10,6 +10,12 @@ def _m(name: str, answer: str, edits: list[tuple[str, str]]) -> Case:
     return Case(name=name, assignment=PS4, replace={answer: edits}, loses=(f"test_{answer}",))
 
 
+def _gate(name: str, edits: list[tuple[str, str]]) -> Case:
+    """A mistake in the gate, which lives in complementary_filter but is tested in section 7."""
+    return Case(name=name, assignment=PS4, replace={"complementary_filter": edits},
+                loses=("test_gate",))
+
+
 MUTANTS: list[Case] = [
     # --- integrate_gyro ---------------------------------------------------------------
     _m("gyro_world_frame", "integrate_gyro",
@@ -45,11 +51,31 @@ MUTANTS: list[Case] = [
     _m("filter_half_angle_missing", "complementary_filter", [("half = 0.5 * rate * dt", "half = rate * dt")]),
     _m("filter_starts_at_identity", "complementary_filter",
        [("q = accel_tilt(accel[0])", "q = np.array([1.0, 0.0, 0.0, 0.0])")]),
+    # --- the gate of complementary_filter (section 7) ---------------------------------
+    _gate("gate_in_m_per_s2", [("abs(norms[n] - G) > gate * G", "abs(norms[n] - G) > gate")]),
+    _gate("gate_on_a_y", [("abs(norms[n] - G) > gate * G", "abs(accel[n][1] - G) > gate * G")]),
+    _gate("gate_one_sided", [("abs(norms[n] - G) > gate * G", "norms[n] - G > gate * G")]),
+    _gate("gate_skips_the_gyro_step",
+          [("q = q_gyro / np.linalg.norm(q_gyro)      # gated", "q = q / np.linalg.norm(q)      # gated")]),
+    # --- estimate_gyro_bias -----------------------------------------------------------
+    _m("bias_sign_flipped", "estimate_gyro_bias",
+       [("return gyro[:n].mean(axis=0)", "return -gyro[:n].mean(axis=0)")]),
+    _m("bias_from_the_whole_recording", "estimate_gyro_bias",
+       [("return gyro[:n].mean(axis=0)", "return gyro.mean(axis=0)")]),
+    _m("bias_rest_seconds_as_samples", "estimate_gyro_bias",
+       [("n = round(rest_seconds / dt)", "n = round(rest_seconds)")]),
+    # --- alpha_from_tau ---------------------------------------------------------------
+    _m("alpha_inverted", "alpha_from_tau", [("return tau / (tau + dt)", "return dt / (tau + dt)")]),
+    _m("alpha_first_order", "alpha_from_tau", [("return tau / (tau + dt)", "return 1 - dt / tau")]),
 ]
 
 #: test cells of ps4 that call other graded functions than their own (the filter starts
-#: from the student's accel_tilt; the BROAD cell runs the student's filter)
+#: from the student's accel_tilt; the gate is the filter's keyword; the BROAD cells run
+#: the student's filter, section 8's with the student's bias and alpha)
 USES: dict[str, set[str]] = {
     "test_complementary_filter": {"accel_tilt"},
     "test_broad_rmse": {"complementary_filter", "accel_tilt"},
+    "test_gate": {"complementary_filter", "accel_tilt"},
+    "test_broad_translation": {"estimate_gyro_bias", "alpha_from_tau", "complementary_filter",
+                               "accel_tilt"},
 }

@@ -137,6 +137,7 @@ register("ps3_slerp", "slerp", "quat_exp", "quat_log", hidden_modules=("quaterni
 # ahrs, imufusion and vqf are complete orientation filters
 register("ps4_imu_fusion",
          "fusion.integrate_gyro", "fusion.accel_tilt", "fusion.complementary_filter",
+         "fusion.estimate_gyro_bias", "fusion.alpha_from_tau",
          "fusion.robust_complementary_filter", "fusion.flatland_integrate_gyro",
          "fusion.flatland_accel_angle", "fusion.flatland_complementary_filter",
          hidden_modules=("ahrs", "imufusion", "vqf"))
