@@ -322,13 +322,16 @@ def test_fit_recovers_the_ict_faces_weights(ict):
 def test_fit_blend_weights_errors():
     N, P = np.zeros((4, 3)), np.ones((2, 4, 3))
     x = np.zeros((2, 3))
-    with pytest.raises(ValueError, match=r"markers must be vertex indices 0\.\.3, got indices -1\.\.2"):
+    with pytest.raises(ValueError, match=r"markers: vertex index out of range: marker 0 refers "
+                                         r"to vertex -1, but there are 4 vertices \(valid indices "
+                                         r"0\.\.3\)"):
         fit_blend_weights(N, P, [-1, 2], x)
-    with pytest.raises(ValueError, match="markers must be vertex indices"):
+    with pytest.raises(ValueError, match="marker 1 refers to vertex 4, but there are 4 vertices"):
         fit_blend_weights(N, P, [0, 4], x)
-    with pytest.raises(ValueError, match="integer vertex indices"):
+    with pytest.raises(TypeError, match="markers must be integers, got dtype float64"):
         fit_blend_weights(N, P, [0.0, 1.0], x)
-    with pytest.raises(ValueError, match="non-empty"):
+    with pytest.raises(ValueError, match=r"markers must have shape \(M,\) with M >= 1 vertex "
+                                         r"indices, got shape \(0,\)"):
         fit_blend_weights(N, P, np.array([], dtype=int), np.zeros((0, 3)))
     with pytest.raises(ValueError, match=r"tracked must have shape \(2, 3\) or \(F, 2, 3\)"):
         fit_blend_weights(N, P, [0, 1], np.zeros((3, 3)))

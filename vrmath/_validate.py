@@ -173,8 +173,8 @@ def as_real(x: Any, name: str, *, what: str = "", positive: bool = False,
 
 
 def as_index_array(x: Any, name: str, shape: Shape | list[Shape], *,
-                   sizes: dict[str, int] | None = None, integral_floats: bool = False,
-                   why: str = "") -> np.ndarray:
+                   sizes: dict[str, int] | None = None, at_least: dict[str, int] | None = None,
+                   integral_floats: bool = False, why: str = "") -> np.ndarray:
     """An integer array (int64) of the given shape: indices into something.
 
     Floats are refused unless ``integral_floats`` (then whole numbers are accepted, as
@@ -185,7 +185,7 @@ def as_index_array(x: Any, name: str, shape: Shape | list[Shape], *,
         if not (integral_floats and a.dtype.kind == "f" and np.all(np.isfinite(a))
                 and np.all(a == np.round(a))):
             raise TypeError(f"{name} must be integers, got dtype {a.dtype}")
-    check_shape(a, name, shape, sizes=sizes, why=why)
+    check_shape(a, name, shape, sizes=sizes, at_least=at_least, why=why)
     return a.astype(np.int64, copy=False)
 
 

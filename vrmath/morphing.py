@@ -27,7 +27,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._kernels import kernel
-from ._validate import as_float_array, check_finite
+from ._validate import (as_float_array, as_index_array, as_real, check_finite, check_index_range,
+                        check_same, check_shape, check_weights)
 
 __all__ = [
     "morph",
@@ -44,19 +45,14 @@ FloatArray = NDArray[np.float64]
 
 
 def _positions(x: ArrayLike, name: str) -> FloatArray:
-    a = as_float_array(x, name, shape=(..., 3))
-    if a.ndim != 2:
-        raise ValueError(f"{name} must have shape (V, 3), got shape {a.shape}")
+    a = as_float_array(x, name, ("V", 3))
     check_finite(a, name)
     return a
 
 
 def _same_topology(a: FloatArray, b: FloatArray, na: str, nb: str) -> None:
-    if a.shape[-2:] != b.shape[-2:]:
-        raise ValueError(
-            f"{na} and {nb} must have the same topology (the same number of vertices), but "
-            f"{na} has {a.shape[-2]} vertices and {nb} has {b.shape[-2]}"
-        )
+    check_same(a, b, na, nb, axis=-2, what="topology (the same number of vertices)",
+               unit="vertices")
 
 
 def morph_parameter(t: ArrayLike, t0: float, t1: float) -> FloatArray:
@@ -81,7 +77,7 @@ def morph_parameter(t: ArrayLike, t0: float, t1: float) -> FloatArray:
     """
     ta = as_float_array(t, "t")
     check_finite(ta, "t")
-    if not (np.isfinite(t0) and np.isfinite(t1)) or t0 == t1:
+    if as_real(t0, "t0") == as_real(t1, "t1"):
         raise ValueError(f"t0 and t1 must be finite and differ, got t0={t0!r}, t1={t1!r}")
     return (ta - t0) / (t1 - t0)
 
@@ -193,9 +189,7 @@ class SparseDeltas:
 
 
 def _targets(neutral: FloatArray, targets: ArrayLike, name: str = "targets") -> FloatArray:
-    T = as_float_array(targets, name, shape=(..., 3))
-    if T.ndim != 3:
-        raise ValueError(f"{name} must have shape (K, V, 3), got shape {T.shape}")
+    T = as_float_array(targets, name, ("K", "V", 3))
     _same_topology(neutral, T, "neutral", name)
     return T
 
@@ -279,6 +273,10 @@ def _sparse_blend_kernel(neutral, indptr, vertex, delta, W, out):  # pragma: no 
                 out[f, v, 2] += w * delta[j, 2]
 
 
+#: Blend-shape weights: one frame or F frames.
+_WEIGHTS = [("K",), ("F", "K")]
+
+
 def blend_shapes(neutral: ArrayLike, targets: Any, weights: ArrayLike, *,
                  deltas: bool = False) -> FloatArray:
     """Blend shapes ``M = N + sum_i w_i (P_i - N)`` for one or many frames.
@@ -322,10 +320,8 @@ def blend_shapes(neutral: ArrayLike, targets: Any, weights: ArrayLike, *,
     (2, 1, 3)
     """
     N = _positions(neutral, "neutral")
-    w = as_float_array(weights, "weights")
-    check_finite(w, "weights")
-    if w.ndim not in (1, 2):
-        raise ValueError(f"weights must have shape (K,) or (F, K), got shape {w.shape}")
+    w = as_float_array(weights, "weights", _WEIGHTS)
+    check_weights(w, "weights", nonnegative=False, tol=None)     # free: any finite value
     if isinstance(targets, SparseDeltas):
         K = targets.n_targets
         if targets.n_vertices != N.shape[0]:
@@ -336,10 +332,8 @@ def blend_shapes(neutral: ArrayLike, targets: Any, weights: ArrayLike, *,
     else:
         T = _targets(N, targets)
         K = T.shape[0]
-    if w.shape[-1] != K:
-        raise ValueError(
-            f"weights must have one entry per target ({K} targets), got shape {w.shape}"
-        )
+    check_shape(w, "weights", _WEIGHTS, sizes={"K": K},
+                why=f" with one entry per target ({K} targets)")
     W = np.ascontiguousarray(np.atleast_2d(w))
     if isinstance(targets, SparseDeltas):
         out = np.empty((W.shape[0],) + N.shape)
@@ -360,18 +354,9 @@ def blend_shapes(neutral: ArrayLike, targets: Any, weights: ArrayLike, *,
 # fitting weights to tracked points (face tracking)
 # --------------------------------------------------------------------------------------
 def _marker_indices(markers: ArrayLike, n_vertices: int) -> NDArray[np.int64]:
-    m = np.asarray(markers)
-    if m.ndim != 1 or m.size == 0 or m.dtype.kind not in "iu":
-        raise ValueError(
-            f"markers must be a non-empty 1-D array of integer vertex indices, got "
-            f"{m.dtype} array of shape {m.shape}"
-        )
-    if m.min() < 0 or m.max() >= n_vertices:
-        raise ValueError(
-            f"markers must be vertex indices 0..{n_vertices - 1}, got indices "
-            f"{int(m.min())}..{int(m.max())}"
-        )
-    return m.astype(np.int64, copy=False)
+    m = as_index_array(markers, "markers", ("M",), at_least={"M": 1}, why=" vertex indices")
+    check_index_range(m, "markers", n_vertices, row="marker", item=("vertex", "vertices"))
+    return m
 
 
 def fit_blend_weights(neutral: ArrayLike, targets: ArrayLike, markers: ArrayLike,
@@ -443,12 +428,8 @@ def fit_blend_weights(neutral: ArrayLike, targets: ArrayLike, markers: ArrayLike
     T = _targets(N, targets)
     check_finite(T, "targets")
     m = _marker_indices(markers, N.shape[0])
-    x = as_float_array(tracked, "tracked", shape=(..., 3))
-    if x.ndim not in (2, 3) or x.shape[-2] != m.size:
-        raise ValueError(
-            f"tracked must have shape ({m.size}, 3) or (F, {m.size}, 3): one position per "
-            f"marker, got shape {x.shape}"
-        )
+    x = as_float_array(tracked, "tracked", [(m.size, 3), ("F", m.size, 3)],
+                       why=": one position per marker")
     check_finite(x, "tracked")
     lo, hi = (float(b) for b in bounds)
     if not lo < hi:
