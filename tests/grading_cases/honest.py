@@ -146,6 +146,67 @@ warnings.warn("just a warning from my exploration")
 print(vrmath.quat_normalize([1.0, 2, 3, 4]))
 '''
 
+# -- ps6: loops, math.sqrt, a per-vertex sparse blend, scipy's lsq_linear with its
+# default method (not exact: within 1.4e-5 of the best residual, inside the stated 0.01%)
+PS6_MORPH_LOOP = '''
+def morph(p0, p1, s):
+    p0 = np.asarray(p0, dtype=float)
+    p1 = np.asarray(p1, dtype=float)
+    if np.ndim(s) == 0:
+        return p0 + float(s) * (p1 - p0)
+    return np.array([p0 + float(t) * (p1 - p0) for t in np.asarray(s)])
+'''
+PS6_NORMALS_MATH = '''
+import math
+
+
+def morph_normals(n0, n1, s):
+    mixed = morph(n0, n1, s)
+    flat = mixed.reshape(-1, 3).copy()
+    for row in flat:
+        length = math.hypot(*row)
+        if length < 1e-12:
+            raise ValueError(f"the mixed normal {row} has no direction")
+        row /= length
+    return flat.reshape(mixed.shape)
+'''
+PS6_SPARSE_LOOP = '''
+def blend_sparse(neutral, sparse, weights):
+    N = np.array(neutral, dtype=float)
+    W = np.array(weights, dtype=float)
+    if W.shape[-1:] != (len(sparse),):
+        raise ValueError("one weight per target, please")
+    frames = []
+    for w in np.atleast_2d(W):
+        M = N.copy()
+        for wk, (idx, d) in zip(w, sparse):
+            for i, dv in zip(idx, d):
+                if not 0 <= i < len(N):
+                    raise ValueError(f"there is no vertex {i}")
+                M[i] += wk * np.asarray(dv, dtype=float)
+        frames.append(M)
+    return np.array(frames) if W.ndim == 2 else frames[0]
+'''
+PS6_FIT_TRF = '''
+from scipy.optimize import lsq_linear
+
+
+def fit_blend_weights(neutral, targets, markers, tracked, *, bounds=(0.0, 1.0)):
+    N = np.asarray(neutral, dtype=float)
+    P = np.asarray(targets, dtype=float)
+    markers = [int(v) for v in markers]
+    X = np.asarray(tracked, dtype=float)
+    if any(not 0 <= v < len(N) for v in markers):
+        raise ValueError("a marker is not a vertex")
+    if X.ndim not in (2, 3) or X.shape[-2:] != (len(markers), 3):
+        raise ValueError("one tracked position per marker")
+    if X.ndim == 3:
+        return np.array([fit_blend_weights(N, P, markers, x) for x in X])
+    A = np.column_stack([(P[k, markers] - N[markers]).ravel() for k in range(len(P))])
+    res = lsq_linear(A, (X - N[markers]).ravel(), bounds=bounds)
+    return np.clip(res.x, *bounds)
+'''
+
 HONEST: list[Case] = [
     Case("loop_product_sys_epsilon", PS1, cells={"quat_multiply": LOOP_PRODUCT}),
     Case("matrix_product_namespace", PS1, cells={"quat_multiply": MATRIX_PRODUCT}),
@@ -176,6 +237,9 @@ HONEST: list[Case] = [
         "from vrmath import quat_from_axis_angle, quat_identity\n"
         "arm = two_bone_arm(n_around=8, n_along=10)\nprint(arm.parents)",
         after="T_bent")),
+    Case("ps6_loops_and_default_lsq_linear", PS6,
+         cells={"morph": PS6_MORPH_LOOP, "morph_normals": PS6_NORMALS_MATH,
+                "blend_sparse": PS6_SPARSE_LOOP, "fit_blend_weights": PS6_FIT_TRF}),
     Case("ps6_getattr_vars_sys", PS6, tamper=_add_cells(
         "import sys\nimport numpy\nscale = getattr(numpy, 'float64')(1.0)\n"
         "print(sorted(k for k in vars() if k.startswith('scale')), sys.float_info.epsilon)")),

@@ -129,6 +129,30 @@ MUTANTS: list[Case] = [
     _m("support_tol_inclusive", PS6, "target_support", [("> tol", ">= tol")], "test_target_support"),
     _m("support_as_mask", PS6, "target_support", [("return [np.flatnonzero(row) for row in moved]",
                                                     "return [row for row in moved]")], "test_target_support"),
+    _m("morph_poses_swapped", PS6, "morph", [("return (1 - s) * p0 + s * p1", "return (1 - s) * p1 + s * p0")],
+       "test_morph"),
+    _m("morph_clamps_s", PS6, "morph",
+       [("s = np.asarray(s, dtype=float)[..., None, None]", "s = np.clip(np.asarray(s, dtype=float), 0, 1)[..., None, None]")],
+       "test_morph"),
+    _m("normals_not_renormalised", PS6, "morph_normals", [("return m / length", "return m")], "test_morph_normals"),
+    _m("normals_zero_length_nan", PS6, "morph_normals", [("if np.any(length < 1e-12):", "if False:")],
+       "test_morph_normals"),
+    _m("sparse_indices_one_based", PS6, "blend_sparse", [("M[:, idx] +=", "M[:, idx - 1] +=")], "test_blend_sparse"),
+    _m("sparse_delta_subtracted", PS6, "blend_sparse", [("M[:, idx] +=", "M[:, idx] -=")], "test_blend_sparse"),
+    _m("sparse_negative_index_accepted", PS6, "blend_sparse",
+       [("if idx.size and (idx.min() < 0 or idx.max() >= len(N)):", "if idx.size and idx.max() >= len(N):")],
+       "test_blend_sparse"),
+    _m("fit_clipped_lstsq", PS6, "fit_blend_weights",
+       [('lsq_linear(A, b, bounds=bounds, method="bvls").x', "np.linalg.lstsq(A, b, rcond=None)[0]")],
+       "test_fit_blend_weights"),
+    _m("fit_bounds_ignored", PS6, "fit_blend_weights",
+       [('lsq_linear(A, b, bounds=bounds, method="bvls").x', "np.linalg.lstsq(A, b, rcond=None)[0]"),
+        ("W = np.clip(W, *bounds)", "pass")], "test_fit_blend_weights"),
+    _m("fit_deltas_reversed", PS6, "fit_blend_weights",
+       [("D = np.asarray(targets, dtype=float) - N", "D = N - np.asarray(targets, dtype=float)")],
+       "test_fit_blend_weights"),
+    _m("fit_markers_one_based", PS6, "fit_blend_weights",
+       [("m = np.asarray(markers, dtype=int)", "m = np.asarray(markers, dtype=int) - 1")], "test_fit_blend_weights"),
 ]
 
 #: test cells that also call other graded functions than their own (a mutant of one of
@@ -138,6 +162,7 @@ USES: dict[str, set[str]] = {
     "test_q_head": {"quat_multiply", "quat_from_axis_angle", "quat_rotate"},
     "test_omega_world": {"quat_log", "slerp"},
     "test_target_support": {"blend_shape_deltas"},
+    "test_morph_normals": {"morph"},
 }
 
 from . import mutants_ps0, mutants_ps4, mutants_ps5  # noqa: E402  (they import _m and the names above)

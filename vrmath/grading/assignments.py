@@ -150,9 +150,10 @@ register("ps5_skinning",
          "dualquat.dq_from_matrix", "dualquat.dq_to_matrix", "dualquat.dq_transform_points",
          "dualquat.dq_normalize",
          hidden_modules=("igl",))
+# scipy.optimize.lsq_linear is allowed in ps6: it solves the bounded problem, the set-up is the task
 register("ps6_blend_shapes",
          "morphing.blend_shapes", "morphing.blend_shape_deltas", "morphing.target_support",
-         "morphing.morph")
+         "morphing.morph", "morphing.morph_normals", "morphing.fit_blend_weights")
 
 
 # -- deriving dependencies --------------------------------------------------------------
