@@ -192,3 +192,118 @@ def test_only_datasets_builds_the_shared_data_fallback():
                     and (n.value == "shared" or "shared/data" in n.value):
                 spelt.append(m)
     assert spelt == ["vrmath.datasets"]
+
+
+# --------------------------------------------------------------------------------------
+# argument checking lives in vrmath._validate (issue 12 §2)
+# --------------------------------------------------------------------------------------
+#: Modules that check the content of *files* (an OBJ's faces against another OBJ, an
+#: HDF5 attribute), not the arguments of a function; their messages name the file.
+FILE_CHECKERS = {"vrmath.io", "vrmath.datasets"}
+
+#: Words of the weights rules' messages (check_weights, check_index_range).
+WEIGHT_RULE_WORDS = ("sum to 1", "must be non-negative", "index out of range", "all weights zero")
+
+
+def _raises_value_or_type_error(body: list[ast.stmt]) -> bool:
+    for st in body:
+        for n in ast.walk(st):
+            if isinstance(n, ast.Raise) and n.exc is not None:
+                f = n.exc.func if isinstance(n.exc, ast.Call) else n.exc
+                if isinstance(f, ast.Name) and f.id in ("ValueError", "TypeError"):
+                    return True
+    return False
+
+
+def _calls_validate(body: list[ast.stmt], helpers: set[str]) -> bool:
+    """The branch hands the explanation to a _validate helper (a failed kernel status or
+    result check, paid for only when something is wrong): the rule is not written here."""
+    return any(isinstance(n, ast.Call) and isinstance(n.func, ast.Name) and n.func.id in helpers
+               for st in body for n in ast.walk(st))
+
+
+def _rule_kinds(test: ast.expr) -> set[str]:
+    """Which hand-written rules an ``if`` condition spells: an exact rank (``x.ndim``
+    compared), an exact shape or size (``x.shape`` / ``x.shape[i]`` tested for equality
+    or membership; ``n <= x.shape[0]`` bounds another argument), finiteness."""
+    kinds = set()
+    for n in ast.walk(test):
+        if isinstance(n, ast.Compare):
+            sides = [n.left, *n.comparators]
+            for s in sides:
+                base = s.value if isinstance(s, ast.Subscript) else s
+                if isinstance(base, ast.Attribute) and base.attr == "ndim" or (
+                        isinstance(s, ast.Call) and getattr(s.func, "attr", None) == "ndim"):
+                    kinds.add("exact rank")
+                if isinstance(base, ast.Attribute) and base.attr == "shape" and any(
+                        isinstance(o, ast.Eq | ast.NotEq | ast.In | ast.NotIn) for o in n.ops):
+                    kinds.add("exact shape")
+        if isinstance(n, ast.Call) and getattr(n.func, "attr", getattr(n.func, "id", None)) \
+                == "isfinite":
+            kinds.add("finiteness")
+    return kinds
+
+
+def hand_written_checks(source: str) -> list[tuple[int, str]]:
+    """(line, rule) of every argument rule that ``source`` writes itself instead of calling
+    vrmath._validate: an ``if`` on rank, shape or finiteness that raises ValueError or
+    TypeError, and any raise worded like a weights rule."""
+    tree = ast.parse(source)
+    import vrmath._validate as V
+
+    helpers = {k for k, v in vars(V).items() if callable(v) and not k.startswith("_")}
+    found = []
+    for n in ast.walk(tree):
+        if isinstance(n, ast.If) and _raises_value_or_type_error(n.body) \
+                and not _calls_validate(n.body, helpers):
+            found += [(n.lineno, k) for k in sorted(_rule_kinds(n.test))]
+        if isinstance(n, ast.Raise):
+            words = [c.value for c in ast.walk(n) if isinstance(c, ast.Constant)
+                     and isinstance(c.value, str)]
+            if any(w in text for text in words for w in WEIGHT_RULE_WORDS):
+                found.append((n.lineno, "weights rule"))
+    return sorted(set(found))
+
+
+def test_hand_written_checks_are_found():
+    """The finder sees each kind of copy that _validate replaced (from the old code)."""
+    old = '''
+def _rest(P):
+    if P.ndim != 2:
+        raise ValueError(f"vertices must have shape (V, 3), got shape {P.shape}")
+def _q0(q):
+    if q.shape != (4,):
+        raise ValueError("q0 must have shape (4,)")
+def _imu(g, a):
+    if g.shape[0] != a.shape[0]:
+        raise ValueError("gyro and accel must have the same number of samples")
+def _weights(w, tol):
+    if np.any(np.abs(w.sum(axis=1) - 1) > tol):
+        raise ValueError(f"the weights of each vertex must sum to 1 (within {tol:g})")
+def _time(t):
+    if not np.isfinite(t):
+        raise ValueError(f"time must be finite, got {t!r}")
+def fine(n, g, status, out):
+    if not 1 <= n <= g.shape[0]:
+        raise ValueError("n is out of range")     # bounds n, no rule on g's shape
+    if g.ndim == 2:
+        g = g[0]                                   # no raise: not a check
+    if status:
+        check_finite(out, "out")                   # explained by _validate
+        raise ValueError("result is not finite")
+'''
+    assert [k for _, k in hand_written_checks(old)] == [
+        "exact rank", "exact shape", "exact shape", "weights rule", "finiteness"]
+
+
+def test_argument_rules_live_in_validate():
+    """No module but vrmath._validate writes its own rank, shape, finiteness or weights
+    rule: it calls the helper (one message format, one place to fix)."""
+    found = {}
+    for m, p in _modules().items():
+        if m == "vrmath._validate" or m in FILE_CHECKERS or m.startswith("vrmath.grading"):
+            continue
+        hits = hand_written_checks(p.read_text())
+        if hits:
+            found[m] = hits
+    assert found == {}, f"checks written outside vrmath._validate: {found}"

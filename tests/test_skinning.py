@@ -439,5 +439,5 @@ def test_pose_errors():
         forward_kinematics([-1, 0], [[1.0, 0, 0, 0]], np.zeros((2, 3)))
     with pytest.raises(ValueError, match="n_around"):
         two_bone_arm(n_around=2)
-    with pytest.raises(ValueError, match="radius must be a positive length"):
+    with pytest.raises(ValueError, match=r"radius must be a finite number > 0 \(a length\), got -1"):
         two_bone_arm(radius=-1)

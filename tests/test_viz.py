@@ -401,9 +401,10 @@ def test_clip_triangles_keeps_inside_drops_outside_and_checks_its_arguments():
                  dtype=np.float64)
     pts, polys, parent = clip_triangles(c, [[0, 1, 2], [3, 4, 5], [6, 7, 8]])
     assert parent.tolist() == [0] and polys[0].tolist() == [0, 1, 2]
-    with pytest.raises(ValueError, match="triangles must index the 9 vertices"):
+    with pytest.raises(ValueError, match="triangles: vertex index out of range: triangle 0 refers "
+                                         "to vertex 9, but there are 9 vertices"):
         clip_triangles(c, [[0, 1, 9]])
-    with pytest.raises(ValueError, match=r"triangles must be integer indices of shape \(m, 3\)"):
+    with pytest.raises(TypeError, match="triangles must be integers, got dtype float64"):
         clip_triangles(c, [[0.0, 1.0, 2.0]])
 
 

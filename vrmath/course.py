@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_float_array, check_finite
+from ._validate import as_float_array, as_real, check_finite
 from .datasets import data_root
 from .io import ICT_TARGETS, read_ict_face
 from .meshes import FaceModel, mesh_volume
@@ -151,8 +151,7 @@ def two_bone_arm(radius: float = 0.05, upper_length: float = 0.3, fore_length: f
     """
     for nm, val in (("radius", radius), ("upper_length", upper_length),
                     ("fore_length", fore_length)):
-        if not (np.isfinite(val) and val > 0):
-            raise ValueError(f"{nm} must be a positive length, got {val!r}")
+        as_real(val, nm, positive=True, what=" (a length)")
     if int(n_around) != n_around or n_around < 3:
         raise ValueError(f"n_around must be an integer >= 3, got {n_around!r}")
     if int(n_along) != n_along or n_along < 2:
@@ -160,7 +159,7 @@ def two_bone_arm(radius: float = 0.05, upper_length: float = 0.3, fore_length: f
     n_around, n_along = int(n_around), int(n_along)
     if blend is None:
         blend = min(2.0 * radius, upper_length, fore_length)
-    if not (np.isfinite(blend) and 0 < blend <= min(upper_length, fore_length)):
+    if not as_real(blend, "blend", positive=True) <= min(upper_length, fore_length):
         raise ValueError(
             f"blend must be in (0, min(upper_length, fore_length)] = (0, "
             f"{min(upper_length, fore_length)}], got {blend!r}"
@@ -230,11 +229,9 @@ def candy_wrapper_table(thetas: ArrayLike | None = None,
     """
     if thetas is None:
         thetas = np.radians(np.r_[np.arange(0.0, 179.0, 15.0), 179.0])
-    th = as_float_array(thetas, "thetas")
+    th = as_float_array(thetas, "thetas", [(), ("N",)], why=" (angles, radians)")
     check_finite(th, "thetas")
     th = np.atleast_1d(th)
-    if th.ndim != 1:
-        raise ValueError(f"thetas must be a 1-D array of angles, got shape {th.shape}")
     arm = two_bone_arm() if arm is None else arm
     v0 = mesh_volume(arm.vertices, arm.faces)
     ring = arm.elbow_ring

@@ -324,11 +324,8 @@ def blend_shapes(neutral: ArrayLike, targets: Any, weights: ArrayLike, *,
     check_weights(w, "weights", nonnegative=False, tol=None)     # free: any finite value
     if isinstance(targets, SparseDeltas):
         K = targets.n_targets
-        if targets.n_vertices != N.shape[0]:
-            raise ValueError(
-                f"neutral and targets must have the same topology, but neutral has "
-                f"{N.shape[0]} vertices and the sparse deltas were made for {targets.n_vertices}"
-            )
+        check_shape(N, "neutral", (targets.n_vertices, 3),
+                    why=f" (the sparse deltas were made for {targets.n_vertices} vertices)")
     else:
         T = _targets(N, targets)
         K = T.shape[0]

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._validate import as_float_array
 from ..euler import euler_to_quat
 from ..quaternion import quat_identity
 from .deform import shared_data_root
@@ -109,11 +110,8 @@ def _given_estimates(given: dict[str, Any] | None, n: int) -> dict[str, NDArray[
         raise ValueError(f"estimates: unknown methods {unknown}; the scene shows {list(METHODS)}")
     out = {}
     for name, q in given.items():
-        a = np.array(q, dtype=np.float64)
-        if a.shape != (n, 4):
-            raise ValueError(f"estimates[{name!r}] must have shape ({n}, 4) like the recording, "
-                             f"got shape {a.shape}")
-        out[name] = a
+        out[name] = as_float_array(q, f"estimates[{name!r}]", (n, 4),
+                                   why=" like the recording").copy()
     return out
 
 def _plot_blocks(t: NDArray[np.float64], err: NDArray[np.float64], max_points: int

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import as_float_array
+from .._validate import as_float_array, as_index_array, check_finite, check_index_range
 from ..euler import euler_to_quat
 from ..transforms import perspective, rotation_matrix_4x4, scaling, translation, view_matrix
 from .models import airplane, axis_triad
@@ -104,13 +104,8 @@ def clip_triangles(clip: ArrayLike, triangles: ArrayLike
     [[0.0, 0.0], [1.0, 0.0], [1.0, 0.5], [0.0, 1.0]]
     """
     c = as_float_array(clip, "clip", shape=(..., 4))
-    tri = np.asarray(triangles)
-    if tri.ndim != 2 or tri.shape[1] != 3 or not np.issubdtype(tri.dtype, np.integer):
-        raise ValueError(f"triangles must be integer indices of shape (m, 3), got "
-                         f"{tri.dtype} {tri.shape}")
-    if len(tri) and (tri.min() < 0 or tri.max() >= len(c)):
-        raise ValueError(f"triangles must index the {len(c)} vertices of clip, got indices "
-                         f"from {tri.min()} to {tri.max()}")
+    tri = as_index_array(triangles, "triangles", ("m", 3), why=" (vertex indices into clip)")
+    check_index_range(tri, "triangles", len(c), row="triangle", item=("vertex", "vertices"))
     d = (c @ CLIP_PLANES.T)[tri]                       # (m, 3 vertices, 6 planes)
     inside = (d >= 0).all(axis=(1, 2))
     # w > 0 as well: a degenerate triangle at the eye (0, 0, 0, 0) passes the planes
@@ -146,15 +141,8 @@ def model_matrix(position: ArrayLike, yaw: float, scale: float) -> NDArray[np.fl
 
 def _matrix(value: Any, what: str) -> NDArray[np.float64]:
     """A 4x4 matrix given to (or returned to) the scene, checked."""
-    try:
-        M = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise TypeError(f"{what} must be a 4x4 matrix of numbers, got "
-                        f"{type(value).__name__}") from None
-    if M.shape != (4, 4):
-        raise ValueError(f"{what} must have shape (4, 4), got shape {M.shape}")
-    if not np.isfinite(M).all():
-        raise ValueError(f"{what} must be finite, got {M.tolist()}")
+    M = as_float_array(value, what, (4, 4)).copy()    # a copy: the scene keeps it
+    check_finite(M, what)
     return M
 
 

@@ -76,9 +76,7 @@ def gimbal_orientations(angles: ArrayLike, seq: str) -> NDArray[np.float64]:
     >>> bool(np.allclose(gimbal_orientations(a, "YXZ")[2], euler_to_quat(a, "YXZ")))
     True
     """
-    a = as_float_array(angles, "angles", shape=(..., 3))
-    if a.shape != (3,):
-        raise ValueError(f"angles must have shape (3,), got {a.shape}")
+    a = as_float_array(angles, "angles", (3,))
     q = quat_identity()
     out = []
     for axis, k in _rig_order(seq):
@@ -325,10 +323,11 @@ def angular_speed(q: ArrayLike, t: ArrayLike) -> tuple[NDArray[np.float64], NDAr
     array([3.14159265, 3.14159265, 3.14159265, 3.14159265])
     """
     qa = as_float_array(q, "q", shape=(..., 4))
-    tt = as_float_array(t, "t")
-    if tt.ndim != 1 or len(tt) != len(qa) or len(tt) < 2 or np.any(np.diff(tt) <= 0):
-        raise ValueError(f"t must be increasing with one value per quaternion ({len(qa)}), "
-                         f"got shape {tt.shape}")
+    tt = as_float_array(t, "t", ("N",), sizes={"N": len(qa)}, at_least={"N": 2},
+                        why=" (one time per quaternion)")
+    if np.any(np.diff(tt) <= 0):
+        raise ValueError(f"t must be increasing, but t[{int(np.argmax(np.diff(tt) <= 0)) + 1}] "
+                         "is not after the time before it")
     return 0.5 * (tt[1:] + tt[:-1]), quat_angle_between(qa[:-1], qa[1:]) / np.diff(tt)
 
 

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._validate import as_float_array, check_finite
+from .._validate import as_float_array, check_finite, check_shape
 
 __all__ = ["Scene", "in_kernel", "frame_stats", "BACKENDS"]
 
@@ -95,8 +95,7 @@ def frame_stats(img: ArrayLike, background: ArrayLike | None = None) -> dict[str
     (0.5, 0.5)
     """
     a = np.asarray(img)
-    if a.ndim != 3 or a.shape[2] not in (3, 4):
-        raise ValueError(f"img must have shape (h, w, 3) or (h, w, 4), got {a.shape}")
+    check_shape(a, "img", [("h", "w", 3), ("h", "w", 4)])
     rgb = a[..., :3].astype(np.int32)
     flat = rgb.reshape(-1, 3)
     if background is None:
@@ -321,10 +320,7 @@ class Scene:
         """
         mesh = self.meshes[name]
         if points is not None:
-            p = as_float_array(points, "points", shape=(..., 3))
-            if p.shape != (mesh.n_points, 3):
-                raise ValueError(f"points must have shape ({mesh.n_points}, 3) for mesh "
-                                 f"{name!r}, got {p.shape}")
+            p = as_float_array(points, "points", (mesh.n_points, 3), why=f" for mesh {name!r}")
             mesh.points[:] = p
             mesh.GetPoints().Modified()
         if recompute_normals:
@@ -333,10 +329,10 @@ class Scene:
             normals = vertex_normals(np.asarray(mesh.points, dtype=np.float64),
                                      self._triangles(name))
         if normals is not None:
-            n = as_float_array(normals, "normals", shape=(..., 3))
-            if "Normals" not in mesh.point_data or n.shape != (mesh.n_points, 3):
-                raise ValueError(f"normals must have shape ({mesh.n_points}, 3) and mesh "
-                                 f"{name!r} must have been added with normals=True")
+            n = as_float_array(normals, "normals", (mesh.n_points, 3), why=f" for mesh {name!r}")
+            if "Normals" not in mesh.point_data:
+                raise ValueError(f"normals: mesh {name!r} must have been added with "
+                                 "normals=True to take new normals")
             mesh.point_data["Normals"][:] = n
             mesh.point_data["Normals"].VTKObject.Modified()
         mesh.Modified()
