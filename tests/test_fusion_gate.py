@@ -168,3 +168,31 @@ def test_calibrated_gated_filter_beats_the_plain_one_on_fast_translations(transl
     assert round(gyro_only, 1) == 4.6 and round(gyro_calibrated, 1) == 1.2
     far = np.abs(np.linalg.norm(accel, axis=1) - G)[moving]
     assert np.median(far) > 5.0                           # "half of the samples: > 5 m/s^2 off g"
+
+
+def test_over_the_whole_trial_the_gate_does_not_rescue_the_gyro(shared_data):
+    """ps4's answer after section 8 and lecture 05: over the whole of trial 16 (from 3 s
+    before the movement) the bias-corrected gyro reaches 4.2 deg, the gated filter 5.1 deg
+    (tau 12 s, gate 0.02), the robust filter 0.77 deg and the plain one about 39 deg."""
+    rec = datasets.load_broad_trial(shared_data / "broad" / "16_undisturbed_fast_translation_B.hdf5")
+    start = int(np.argmax(rec.movement)) - int(round(3.0 * rec.sampling_rate))
+    gyro, accel, dt = rec.gyro[start:], rec.accel[start:], rec.dt
+    truth, moving = rec.orientation[start:], rec.movement[start:]
+    assert round(moving.sum() * dt) == 112
+    bias = F.estimate_gyro_bias(gyro, dt, 2.0)
+    gyro_only = _deg(F.integrate_gyro(gyro - bias, dt, F.accel_tilt(accel[0])), truth, moving)
+    gated = _deg(F.complementary_filter(gyro - bias, accel, dt, F.alpha_from_tau(12.0, dt),
+                                        gate=0.02), truth, moving)
+    robust = _deg(F.robust_complementary_filter(gyro, accel, dt), truth, moving)
+    plain = _deg(F.complementary_filter(gyro, accel, dt, F.alpha_from_tau(0.7, dt)), truth, moving)
+    assert (round(gyro_only, 1), round(gated, 1), round(robust, 2), round(plain)) == (4.2, 5.1, 0.77, 39)
+
+
+def test_05_the_robust_filter_on_the_ps4_window(translation):
+    """Lecture 05's step-by-step slide: on ps4's 21 s window of trial 16 the robust
+    filter reaches 1.1 deg, against 42 (plain) and 1.7 (bias and gate)."""
+    gyro, accel, dt, truth, moving = translation
+    assert round(_deg(F.robust_complementary_filter(gyro, accel, dt), truth, moving), 1) == 1.1
+    D = F.ROBUST_DEFAULTS                                  # the constants the lecture names
+    assert (D["tau_acc"], D["tau_motion"], D["tau_bias"], D["rest_gyro"], D["rest_acc"],
+            D["rest_time"]) == (5.0, 50.0, 2.0, 0.035, 0.5, 1.5)
