@@ -422,64 +422,77 @@ def _lbs_by_bone_kernel(PT, WT, T, out):  # pragma: no cover - compiled
 
 
 @device
-def _influence_status(w, b, n_bones):
-    """Status of one (weight, bone) pair of a vertex."""
-    if w < 0.0:
-        return NEGATIVE_WEIGHT
-    if b < 0 or b >= n_bones:
-        return BAD_INDEX
-    return OK
-
-
-@device
 def _sum_status(total, tol):
     if abs(total - 1.0) <= tol:
         return OK
     return NONFINITE if total != total else BAD_WEIGHT_SUM
 
 
-@kernel(parallel=True)
-def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no cover
-    """u = sum_k w_k (T_k p) vertex by vertex; normals by the cofactor matrix of the blend.
+@device
+def _influence(idx, W, v, k, n_bones):
+    """Influence ``k`` of vertex ``v``, checked: ``(w, b, status)``.
 
-    The weights are checked on the way (the status says what is wrong).
+    The one check of a vertex's influences, for LBS and DQS alike.  A negative weight
+    sets the status; a bone outside ``[0, n_bones)`` (``n_bones >= 1``) too, unless its
+    weight is zero (glTF's padding may carry any index), and is replaced by ``(0, 0)``
+    so that no bone is read out of range.  Zero weights are returned as they are: adding
+    ``0 T_b`` costs less than a branch the processor cannot predict.
+    """
+    w = W[v, k]
+    b = idx[v, k]
+    s = NEGATIVE_WEIGHT if w < 0.0 else OK
+    if b < 0 or b >= n_bones:
+        s |= OK if w == 0.0 else BAD_INDEX
+        w, b = 0.0, 0
+    return w, b, s
+
+
+#: The zero 3x4 matrix (12-tuple, rows) that LBS blends into.
+_ZERO12 = (0.0,) * 12
+
+
+@device
+def _add_matrix(m, w, T, b):
+    """``m + w [R t]_b``: LBS blends the bone matrices (3x4, rows) by weight."""
+    M = affine_rows(T, b)
+    return (m[0] + w * M[0], m[1] + w * M[1], m[2] + w * M[2], m[3] + w * M[3],
+            m[4] + w * M[4], m[5] + w * M[5], m[6] + w * M[6], m[7] + w * M[7],
+            m[8] + w * M[8], m[9] + w * M[9], m[10] + w * M[10], m[11] + w * M[11])
+
+
+@kernel(contract=True, parallel=True)
+def _lbs_kernel(P, N, idx, W, T, tol, with_normals, out_p, out_n):  # pragma: no cover
+    """u = (sum_k w_k [R t]_k) p vertex by vertex; normals by the cofactor matrix of the
+    blend.
+
+    Blending the 12 matrix entries first and applying the blend once costs 48 + 12
+    multiply-adds for 4 influences (against 4 x 15 applying each bone), reads each
+    bone's rows as 12 contiguous numbers, and gives the normals' matrix for free.  The
+    weights are checked on the way (the status says what is wrong).
     """
     n_bones = T.shape[0]
     n = P.shape[0]
+    if n_bones == 0:  # no weights can sum to one
+        return OK if n == 0 else BAD_WEIGHT_SUM
     nc = chunks(n)
     status = np.zeros(nc, np.int64)
     for c in prange(nc):
         start, stop = chunk(c, nc, n)
         for v in range(start, stop):
-            x, y, z = row3(P, v)
-            ux = uy = uz = 0.0
-            # the blended 3x4 matrix, needed only for normals
-            m = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            m = _ZERO12
             total = 0.0
             bad = OK
             for k in range(idx.shape[1]):
-                w = W[v, k]
-                if w == 0.0:
-                    continue
-                b = idx[v, k]
-                bad = _influence_status(w, b, n_bones)
-                if bad != OK:
-                    break
+                w, b, s = _influence(idx, W, v, k, n_bones)
+                bad |= s
                 total += w
-                M = affine_rows(T, b)
-                u = affine_point(M, x, y, z)
-                ux += w * u[0]
-                uy += w * u[1]
-                uz += w * u[2]
-                if with_normals:
-                    m = (m[0] + w * M[0], m[1] + w * M[1], m[2] + w * M[2], 0.0,
-                         m[4] + w * M[4], m[5] + w * M[5], m[6] + w * M[6], 0.0,
-                         m[8] + w * M[8], m[9] + w * M[9], m[10] + w * M[10], 0.0)
+                m = _add_matrix(m, w, T, b)
             bad |= _sum_status(total, tol)
             if bad != OK:
                 status[c] = bad
                 break
-            put3(out_p, v, (ux, uy, uz))
+            x, y, z = row3(P, v)
+            put3(out_p, v, affine_point(m, x, y, z))
             if with_normals:
                 put3(out_n, v, unit3(cofactor_apply(m, row3(N, v))))
     return merge(status)
@@ -554,13 +567,10 @@ def _dq_blend_kernel(P, N, idx, W, Q, tol, with_normals, out_p, out_n):  # pragm
                 e = (0.0, 0.0, 0.0, 0.0)
                 total = 0.0
                 for k in range(idx.shape[1]):
-                    w = W[v, k]
+                    w, b, s = _influence(idx, W, v, k, n_bones)
+                    bad |= s
                     if w == 0.0:
                         continue
-                    b = idx[v, k]
-                    bad = _influence_status(w, b, n_bones)
-                    if bad != OK:
-                        break
                     total += w
                     qr, qe = _dq_part(Q, b, 0), _dq_part(Q, b, 1)
                     if _hemisphere_dot(qr, qd) < 0.0:
