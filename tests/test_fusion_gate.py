@@ -145,7 +145,8 @@ def _deg(q, truth, moving):
 
 def test_calibrated_gated_filter_beats_the_plain_one_on_fast_translations(translation):
     """ps4 section 8's figures: plain 42 deg (tau 0.7 s), the reference 1.70 deg (tau 6 s,
-    gate 0.02, bias from the first 2 s); each remedy alone is not enough for 1.5 R."""
+    gate 0.02, bias from the first 2 s); the plain filter never gets below the gyro alone
+    (4.6 deg), so not to 3 of 4 points; at tau 12 s each remedy alone is not enough."""
     gyro, accel, dt, truth, moving = translation
     bias = F.estimate_gyro_bias(gyro, dt, 2.0)
     assert not moving[: int(3.0 / dt) - 1].any()          # the window starts at rest
@@ -155,15 +156,14 @@ def test_calibrated_gated_filter_beats_the_plain_one_on_fast_translations(transl
     ref = _deg(F.complementary_filter(gyro - bias, accel, dt, F.alpha_from_tau(6.0, dt), gate=0.02),
                truth, moving)
     assert round(plain) == 42 and round(ref, 2) == 1.70
-    best_plain = min(_deg(F.complementary_filter(gyro, accel, dt, F.alpha_from_tau(t, dt)), truth, moving)
-                     for t in (0.7, 3.0, 6.0, 12.0))
-    gate_only = min(_deg(F.complementary_filter(gyro, accel, dt, F.alpha_from_tau(t, dt), gate=g),
-                         truth, moving) for t in (3.0, 6.0, 12.0) for g in (0.01, 0.02, 0.05))
-    bias_only = min(_deg(F.complementary_filter(gyro - bias, accel, dt, F.alpha_from_tau(t, dt)),
-                         truth, moving) for t in (3.0, 6.0, 12.0))
-    assert round(best_plain, 1) == 9.6 and round(gate_only, 1) == 4.6 and round(bias_only, 1) == 7.0
-    assert min(best_plain, gate_only, bias_only) > 2.5 * 1.70 > 1.5 * 1.70 > ref
+    def plain_at(tau, b=0.0, gate=None):
+        return _deg(F.complementary_filter(gyro - b, accel, dt, F.alpha_from_tau(tau, dt), gate=gate),
+                    truth, moving)
     gyro_only = _deg(F.integrate_gyro(gyro, dt, F.accel_tilt(accel[0])), truth, moving)
+    plains = [plain_at(t) for t in (0.35, 0.7, 1.4, 3.0, 6.0, 12.0, 24.0, 100.0, 1e4)]
+    assert round(plains[5], 1) == 9.6 and min(plains) > gyro_only > 2.5 * 1.70   # never below
+    assert round(plain_at(12.0, gate=0.02), 1) == 4.8 and round(plain_at(12.0, bias), 1) == 7.0
+    assert plain_at(12.0, gate=0.02) > 2.5 * 1.70 and plain_at(12.0, bias) > 2.5 * 1.70
     gyro_calibrated = _deg(F.integrate_gyro(gyro - bias, dt, F.accel_tilt(accel[0])), truth, moving)
     assert round(gyro_only, 1) == 4.6 and round(gyro_calibrated, 1) == 1.2
     far = np.abs(np.linalg.norm(accel, axis=1) - G)[moving]
