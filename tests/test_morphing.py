@@ -172,6 +172,33 @@ def test_morph_normals_stay_unit_and_follow_the_arc():
     np.testing.assert_allclose(morph_parameter([1.0, 2.0, 5.0], 1.0, 3.0), [0, 0.5, 2])
 
 
+unit3 = hnp.arrays(np.float64, 3, elements=st.floats(-1, 1)).filter(
+    lambda v: np.linalg.norm(v) > 1e-3).map(lambda v: v / np.linalg.norm(v))
+
+
+@given(unit3, unit3, st.floats(-1, 2) | st.sampled_from([0.0, 0.5, 1.0]))
+def test_morph_normals_are_the_normalised_lerp(n0, n1, s):
+    mix = (1 - s) * n0 + s * n1
+    if np.linalg.norm(mix) < 1e-9:        # (nearly) opposite normals halfway: no direction
+        return
+    got = morph_normals(n0[None], n1[None], s)[0]
+    assert np.linalg.norm(got) == pytest.approx(1, abs=1e-12)
+    # parallel to the mix, same sense: cross product zero, dot product |mix|
+    np.testing.assert_allclose(np.cross(got, mix), 0, atol=1e-12)
+    assert got @ mix == pytest.approx(np.linalg.norm(mix), rel=1e-9)
+
+
+@given(unit3, st.floats(-1, 2) | st.sampled_from([0.5, 0.5 + 1e-9, 0.5 - 1e-9]))
+def test_opposite_normals_raise_only_halfway(n0, s):
+    """(1 - s) n0 - s n0 = (1 - 2 s) n0: zero only at s = 1/2, else +-n0 however short."""
+    if s == 0.5:
+        with pytest.raises(ValueError, match="opposite directions"):
+            morph_normals(n0[None], -n0[None], s)
+    elif abs(1 - 2 * s) > 1e-11:
+        got = morph_normals(n0[None], -n0[None], s)[0]
+        np.testing.assert_allclose(got, np.sign(0.5 - s) * n0, atol=1e-9)
+
+
 def test_morphing_errors():
     N = np.zeros((4, 3))
     with pytest.raises(ValueError, match="same topology.*neutral has 4 vertices and targets has 5"):
