@@ -16,14 +16,23 @@ and blend shapes on the ICT head (26,719 vertices, 10 targets) if the shared dat
 (else on the procedural face, said so in the output).  Every call is checked against
 the peer or against the formula once before it is timed.
 
-Targets (issues 4 and 12): LBS at least as fast as libigl everywhere; LBS at 100k
-vertices within 1.5x of the **memory roofline**, the time of a numpy operation moving
-the same bytes (``np.add`` of flat float64 arrays, a third of the bytes written, measured
-in the same run); DQS, bound by arithmetic rather than memory, printed beside its
-roofline and its operation count (:data:`DQS_FLOPS`), and at 100k vertices and 30 bones
-faster than the 9 ms of the two-step version it replaced; blend shapes under 2 ms a frame.
-vrmath's kernels split large meshes over the numba threads (both cores here); libigl's
-product runs on one.
+Targets (issues 4 and 12): LBS at least as fast as libigl everywhere libigl runs (its
+dense ``(V, 4B)`` matrix is left out at 1e6 vertices: 1 GB with 30 bones); LBS on large
+inputs within 1.5x of the **memory roofline**, the time of a numpy operation moving the
+same bytes (``np.add`` of flat float64 arrays, a third of the bytes written, measured in
+the same run).  "Large" means that the bytes do not fit in the last-level cache (more
+than twice its size, :func:`last_level_cache`): at 100k vertices a sparse skin moves
+6-11 MB, which this machine's 16 MB L3 holds, so ``np.add`` runs at cache speed there
+while LBS, 4 gathers of 12 numbers and some 120 floating-point operations per vertex,
+is bound by arithmetic; those rows are printed beside the 1e6 rows, not hidden.  Every
+row prints both bounds: the memory roofline and the **arithmetic bound**, the time of
+the kernel's floating-point operations (:func:`lbs_flops`, :data:`DQS_FLOPS`) at the
+rate of numpy's in-cache matrix product on one core (:func:`peak_flops`, measured in
+the same run).  DQS, bound by arithmetic rather than memory, printed beside both bounds
+and its operation count, and at 100k vertices and 30 bones faster than the 9 ms of the
+two-step version it replaced; blend shapes under 2 ms a frame.
+vrmath's kernels split large meshes over the numba threads (both cores here, while the
+load average leaves one free); libigl's product and both bounds run on one.
 
 ``--quick`` runs small sizes and few repeats (a smoke run that keeps this script working).
 """
@@ -56,12 +65,50 @@ from vrmath.skinning import Skin, dual_quaternion_skinning, linear_blend_skinnin
 DQS_FLOPS = 96 + 9 + 8 + 7 + 8 + 24 + 30 + 3
 
 
-def bytes_per_vertex(skin, n_bones):
-    """Bytes a skinning pass must read and write per vertex: the rest position, the
-    weights as the :class:`Skin` laid them out, and the skinned position."""
-    if skin._PT is not None:                       # bone by bone: a (B, V) weight table
+def lbs_flops(skin, n_bones):
+    """Floating-point operations per vertex of ``skin.lbs`` as its kernel does them (an
+    FMA counts 2).  Bone by bone (few bones): per bone ``[R t] p`` (9 FMA, 3 adds) and
+    the weighted sum (3 FMA, 3 multiplies for the first bone).  Vertex by vertex: per
+    influence the blend of 12 matrix entries (12 FMA) and the weight total (1 add), then
+    the blended matrix applied once (9 FMA, 3 adds)."""
+    if skin._PT is not None:
+        return 27 * n_bones - 3
+    k = skin._idx.shape[1]
+    return 25 * k + 21
+
+
+def bytes_per_vertex(skin, n_bones, method="lbs"):
+    """Bytes a skinning pass reads and writes per vertex: the rest position, the weights
+    as the :class:`Skin` laid them out for ``method``, and the skinned position (the
+    bones' matrices, a few kB, stay in cache)."""
+    if method == "lbs" and skin._PT is not None:   # bone by bone: a (B, V) weight table
         return 24 + 8 * n_bones + 24
-    return 24 + 16 * skin._idx.shape[1] + 24       # per vertex: K indices and K weights
+    k = skin._idx.shape[1]                         # per vertex: K indices and K weights
+    return 24 + (skin._idx.itemsize + skin._w.itemsize) * k + 24
+
+
+def last_level_cache():
+    """Bytes of the largest CPU cache (Linux sysfs), or 32 MiB if it cannot be read."""
+    import glob
+    sizes = []
+    for f in glob.glob("/sys/devices/system/cpu/cpu0/cache/index*/size"):
+        txt = open(f).read().strip()
+        mult = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30}.get(txt[-1:], 1)
+        sizes.append(int(txt.rstrip("KMG")) * mult)
+    return max(sizes, default=32 << 20)
+
+
+def peak_flops(repeat):
+    """Floating-point operations per second of numpy's matrix product of two 256 x 256
+    float64 matrices (in cache; BLAS on one thread, see the top of this file)."""
+    a = np.random.default_rng(2).random((256, 256))
+    a @ a
+    best = np.inf
+    for _ in range(max(repeat, 5) * 4):
+        t0 = time.perf_counter()
+        a @ a
+        best = min(best, time.perf_counter() - t0)
+    return 2 * 256 ** 3 / best
 
 
 def roofline(nbytes, repeat):
@@ -89,7 +136,7 @@ def per_frame(fn, frames, repeat):
     return 1e3 * best
 
 
-def random_rig(nv, nb, k, rng):
+def random_rig(nv, nb, k, rng, dense=True):
     V = rng.normal(size=(nv, 3))
     kk = min(k, nb)
     idx = np.stack([rng.choice(nb, size=kk, replace=False) for _ in range(min(nv, 4096))])
@@ -99,8 +146,10 @@ def random_rig(nv, nb, k, rng):
     if kk < k:  # pad to k influences with zero weights, as glTF files do
         idx = np.c_[idx, np.zeros((nv, k - kk), dtype=idx.dtype)]
         w = np.c_[w, np.zeros((nv, k - kk))]
-    W = np.zeros((nv, nb))
-    np.add.at(W, (np.arange(nv)[:, None], idx), w)
+    W = None
+    if dense:
+        W = np.zeros((nv, nb))
+        np.add.at(W, (np.arange(nv)[:, None], idx), w)
     return V, idx.astype(np.int64), w, W
 
 
@@ -114,34 +163,71 @@ def random_bones(nb, n_frames, rng):
     return T
 
 
+#: libigl's dense (V, 4B) matrix and the dense (V, B) weights only up to this many vertices
+#: (at 1e6 vertices and 30 bones the matrix alone takes 1 GB).
+PEER_MAX_VERTICES = 200_000
+
+
+def lbs_reference(V, idx, w, T, block=65536):
+    """``sum_k w_k T_{idx_k} [p, 1]`` by einsum, in blocks of vertices (an oracle for the
+    rows where libigl does not run)."""
+    out = np.empty_like(V)
+    for s in range(0, len(V), block):
+        e = slice(s, s + block)
+        ph = np.c_[V[e], np.ones(len(V[e]))]
+        out[e] = np.einsum("vk,vkij,vj->vi", w[e], T[idx[e]][:, :, :3, :], ph)
+    return out
+
+
 def bench_skinning(sizes, bones, repeat, n_frames):
     import igl
 
     rng = np.random.default_rng(0)
+    peak = peak_flops(repeat)
+    llc = last_level_cache()
     rows = []
     for nv in sizes:
         for nb in bones:
-            V, idx, w, W = random_rig(nv, nb, 4, rng)
-            frames = random_bones(nb, n_frames, rng)
-            M = igl.lbs_matrix(V, W)
-            # libigl's T: for each bone the transposed 3x4 [R t], stacked (4 nb, 3)
-            stacked = [np.ascontiguousarray(T[:, :3, :].transpose(0, 2, 1).reshape(-1, 3))
-                       for T in frames]
-            ref = M @ stacked[0]
-            sparse, dense = Skin(V, (idx, w)), Skin(V, W)
-            for got in (sparse.lbs(frames[0]), dense.lbs(frames[0]),
-                        linear_blend_skinning(V, (idx, w), frames[0])):
-                assert np.allclose(got, ref, atol=1e-9), "vrmath LBS and libigl disagree"
+            peer = nv <= PEER_MAX_VERTICES
+            M = stacked = dense = None
+            nf = n_frames if nv <= 100_000 else max(2, n_frames // 3)
+            V, idx, w, W = random_rig(nv, nb, 4, rng, dense=peer)
+            frames = random_bones(nb, nf, rng)
+            sparse = Skin(V, (idx, w))
+            if peer:
+                M = igl.lbs_matrix(V, W)
+                # libigl's T: for each bone the transposed 3x4 [R t], stacked (4 nb, 3)
+                stacked = [np.ascontiguousarray(T[:, :3, :].transpose(0, 2, 1).reshape(-1, 3))
+                           for T in frames]
+                ref = M @ stacked[0]
+                dense = Skin(V, W)
+                assert np.allclose(dense.lbs(frames[0]), ref, atol=1e-9), "dense LBS is off"
+            else:
+                ref = lbs_reference(V, idx, w, frames[0])
+            for got in (sparse.lbs(frames[0]), linear_blend_skinning(V, (idx, w), frames[0])):
+                assert np.allclose(got, ref, atol=1e-9), "vrmath LBS and the reference disagree"
             dqs = sparse.dqs(frames[0])
             assert np.allclose(dqs, dual_quaternion_skinning(V, (idx, w), frames[0]), atol=1e-12)
-            t_igl = per_frame(lambda i: M @ stacked[i], range(n_frames), repeat)
-            t_sparse = per_frame(lambda i: sparse.lbs(frames[i]), range(n_frames), repeat)
-            t_dense = per_frame(lambda i: dense.lbs(frames[i]), range(n_frames), repeat)
-            t_call = per_frame(lambda i: linear_blend_skinning(V, (idx, w), frames[i]),
-                               range(n_frames), repeat)
-            t_dqs = per_frame(lambda i: sparse.dqs(frames[i]), range(n_frames), repeat)
-            roof = roofline(nv * bytes_per_vertex(sparse, nb), repeat)
-            rows.append((nv, nb, t_igl, t_sparse, t_dense, t_dqs, t_call, roof))
+            nbytes = nv * bytes_per_vertex(sparse, nb)
+            nbytes_dqs = nv * bytes_per_vertex(sparse, nb, "dqs")
+            # the bounds before and after vrmath's timings, the best of both (the harder
+            # target), so that a burst of other work on the machine does not excuse vrmath
+            roof = roofline(nbytes, repeat)
+            roof_dqs = roofline(nbytes_dqs, repeat)
+            ms = lambda fn: per_frame(fn, range(nf), repeat)  # noqa: E731
+            r = dict(nv=nv, nb=nb, large=nbytes > 2 * llc, mb=nbytes / 1e6,
+                     flops=lbs_flops(sparse, nb),
+                     igl=ms(lambda i: M @ stacked[i]) if peer else None,
+                     sparse=ms(lambda i: sparse.lbs(frames[i])),
+                     dense=ms(lambda i: dense.lbs(frames[i])) if peer else None,
+                     call=ms(lambda i: linear_blend_skinning(V, (idx, w), frames[i])),
+                     dqs=ms(lambda i: sparse.dqs(frames[i])))
+            r["roof"] = min(roof, roofline(nbytes, repeat))
+            r["roof_dqs"] = min(roof_dqs, roofline(nbytes_dqs, repeat))
+            r["arith"] = 1e3 * nv * r["flops"] / peak
+            r["arith_dqs"] = 1e3 * nv * DQS_FLOPS / peak
+            rows.append(r)
+            M = stacked = dense = W = None  # at 1e6 vertices the next rig needs the memory
     from vrmath import _kernels
     print(f"ms per frame, 4 influences per vertex; load average {os.getloadavg()[0]:.2f} on "
           f"{os.cpu_count()} cores, vrmath's kernels parallel on large meshes: "
@@ -150,15 +236,32 @@ def bench_skinning(sizes, bones, repeat, n_frames):
     print("then M @ T per frame (one thread).  vrmath: skin = Skin(V, weights) once, then")
     print("skin.lbs(T) per frame, with sparse (indices, weights) and with the dense (V, B) weights")
     print("libigl gets; 'best' is the faster of the two.  'LBS call' is linear_blend_skinning(V,")
-    print("weights, T), which checks and lays out V and the weights again on every call.  'roof'")
-    print("is a numpy operation moving the bytes of the sparse skin (see bytes_per_vertex).")
+    print("weights, T), which checks and lays out V and the weights again on every call.")
+    print(f"libigl and the dense weights only up to {PEER_MAX_VERTICES} vertices ('-').")
+    dash = lambda x, f: format(x, f) if x is not None else "-".rjust(int(f.split(".")[0]))  # noqa: E731
     print(f"{'vertices':>9} {'bones':>5} | {'libigl LBS':>10} {'LBS sparse':>10} {'LBS dense':>10} "
-          f"{'LBS call':>9} {'DQS':>8} {'roof':>7} | {'igl/best':>8} {'igl/sparse':>10} "
-          f"{'igl/call':>8} {'roof/LBS':>8} {'roof/DQS':>8} {'DQS GFLOP/s':>11}")
-    for nv, nb, a, b, c, d, e, r in rows:
-        print(f"{nv:>9} {nb:>5} | {a:10.3f} {b:10.3f} {c:10.3f} {e:9.3f} {d:8.3f} {r:7.3f} | "
-              f"{a / min(b, c):8.2f} {a / b:10.2f} {a / e:8.2f} {r / b:8.2f} {r / d:8.2f} "
-              f"{nv * DQS_FLOPS / d * 1e-6:11.2f}")
+          f"{'LBS call':>9} {'DQS':>8} | {'igl/best':>8} {'igl/sparse':>10} {'igl/call':>8}")
+    for r in rows:
+        a, b, c, e = r["igl"], r["sparse"], r["dense"], r["call"]
+        print(f"{r['nv']:>9} {r['nb']:>5} | {dash(a, '10.3f')} {b:10.3f} {dash(c, '10.3f')} "
+              f"{e:9.3f} {r['dqs']:8.3f} | "
+              f"{dash(a / min(b, c) if a else None, '8.2f')} {dash(a / b if a else None, '10.2f')} "
+              f"{dash(a / e if a else None, '8.2f')}")
+    print(f"\nbounds (one core each): 'roof' = np.add moving the bytes the kernel reads and "
+          f"writes\n(bytes_per_vertex); 'arith' = the kernel's flops (lbs_flops, DQS_FLOPS) at "
+          f"{peak * 1e-9:.1f} GFLOP/s,\nnumpy's in-cache 256x256 matrix product on one core "
+          f"(peak_flops).  'in cache': the bytes fit in\ntwice the {llc >> 20} MiB last-level "
+          f"cache, so the roofline runs at cache speed, not memory speed.")
+    print(f"{'vertices':>9} {'bones':>5} {'MB':>6} {'in cache':>8} | {'LBS flop':>8} {'roof':>7} "
+          f"{'arith':>7} {'LBS':>7} {'roof/LBS':>8} {'arith/LBS':>9} | {'DQS roof':>8} "
+          f"{'arith':>7} {'DQS':>7} {'roof/DQS':>8} {'arith/DQS':>9} {'DQS GFLOP/s':>11}")
+    for r in rows:
+        print(f"{r['nv']:>9} {r['nb']:>5} {r['mb']:6.1f} {'no' if r['large'] else 'yes':>8} | "
+              f"{r['flops']:8d} {r['roof']:7.3f} {r['arith']:7.3f} {r['sparse']:7.3f} "
+              f"{r['roof'] / r['sparse']:8.2f} {r['arith'] / r['sparse']:9.2f} | "
+              f"{r['roof_dqs']:8.3f} {r['arith_dqs']:7.3f} {r['dqs']:7.3f} "
+              f"{r['roof_dqs'] / r['dqs']:8.2f} {r['arith_dqs'] / r['dqs']:9.2f} "
+              f"{r['nv'] * DQS_FLOPS / r['dqs'] * 1e-6:11.2f}")
     print(f"DQS: {DQS_FLOPS} floating-point operations per vertex (DQS_FLOPS)")
     return rows
 
@@ -207,18 +310,25 @@ def main(argv=None) -> int:
         t_bs = bench_blend_shapes(repeat=1, quick=True)
         print("\n(quick run: the targets are checked only in a full run)")
         return 0
-    rows = bench_skinning([10_000, 100_000], [2, 30], repeat=5, n_frames=10)
+    rows = bench_skinning([10_000, 100_000, 1_000_000], [2, 30], repeat=5, n_frames=10)
     t_bs = bench_blend_shapes(repeat=5, quick=False)
-    lbs_ok = all(min(b, c) <= a for _, _, a, b, c, _, _, _ in rows)
-    roof_ok = all(r / b >= 1 / 1.5 for nv, _, _, b, _, _, _, r in rows if nv == 100_000)
-    big = [row for row in rows if row[0] == 100_000 and row[1] == 30][0]
-    dqs, roof_dqs = big[5], big[7]
+    with_peer = [r for r in rows if r["igl"] is not None]
+    lbs_ok = all(min(r["sparse"], r["dense"]) <= r["igl"] for r in with_peer)
+    large = [r for r in rows if r["large"]]
+    cached = [r for r in rows if r["nv"] == 100_000]
+    roof_ok = bool(large) and all(r["roof"] / r["sparse"] >= 1 / 1.5 for r in large)
+    big = [r for r in rows if r["nv"] == 100_000 and r["nb"] == 30][0]
+    fmt = lambda rs, key, t: ", ".join(f"{r['nv']:.0e}/{r['nb']}: {r[key] / r[t]:.2f}"  # noqa: E731
+                                       for r in rs)
     print("\ntargets:")
-    print(f"  LBS (Skin) at least as fast as libigl everywhere:   {'yes' if lbs_ok else 'NO'}")
-    print(f"  LBS sparse at 100k within 1.5x of the roofline:     {'yes' if roof_ok else 'NO'} "
-          f"(roof/LBS {', '.join(f'{r[7] / r[3]:.2f}' for r in rows if r[0] == 100_000)})")
-    print(f"  DQS 100k vertices / 30 bones < 9 ms (was 9 ms):     {dqs:.2f} ms "
-          f"{'yes' if dqs < 9 else 'NO'}; roofline {roof_dqs:.2f} ms, {DQS_FLOPS} flop/vertex")
+    print(f"  LBS (Skin) at least as fast as libigl where libigl runs:  {'yes' if lbs_ok else 'NO'}")
+    print(f"  LBS sparse on large inputs (beyond the cache) within 1.5x of the memory roofline: "
+          f"{'yes' if roof_ok else 'NO'} (roof/LBS {fmt(large, 'roof', 'sparse')})")
+    print(f"    at 100k vertices, in cache (shown, not the target): roof/LBS "
+          f"{fmt(cached, 'roof', 'sparse')}; arith/LBS {fmt(cached, 'arith', 'sparse')}")
+    print(f"  DQS 100k vertices / 30 bones < 9 ms (was 9 ms):     {big['dqs']:.2f} ms "
+          f"{'yes' if big['dqs'] < 9 else 'NO'}; roofline {big['roof_dqs']:.2f} ms, arithmetic "
+          f"bound {big['arith_dqs']:.2f} ms, {DQS_FLOPS} flop/vertex")
     print(f"  blend shapes < 2 ms a frame:                        {t_bs:.3f} ms "
           f"{'yes' if t_bs < 2 else 'NO'}")
     return 0
