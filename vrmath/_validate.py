@@ -104,6 +104,14 @@ def check_shape(a: np.ndarray, name: str, shape: Shape | list[Shape], *,
         ``"<name> must have shape <spec>[ = <numbers>][ with N >= k]<why>, got shape
         <shape>"``.
     """
+    if type(shape) is tuple and not sizes and not at_least:
+        # the common case first, a few tuple comparisons (a spec without names)
+        got = a.shape
+        if shape and shape[0] is Ellipsis:
+            if len(got) >= len(shape) - 1 and got[len(got) - len(shape) + 1:] == shape[1:]:
+                return {}
+        elif got == shape:
+            return {}
     specs = shape if isinstance(shape, list) else [shape]
     sizes = sizes or {}
     at_least = at_least or {}
@@ -138,15 +146,18 @@ def as_float_array(x: Any, name: str, shape: Shape | list[Shape] | None = None, 
     """
     if isinstance(x, (str, bytes)) or x is None:
         raise TypeError(f"{name} must be an array of real numbers, got {type(x).__name__} {x!r}")
-    if np.iscomplexobj(x):
-        raise TypeError(f"{name} must be real, got complex values")
-    try:
-        a = np.asarray(x, dtype=np.float64)
+    try:   # iscomplexobj converts too: ragged nested lists fail here as well
+        complex_ = np.iscomplexobj(x)
+        a = np.asarray(x, dtype=np.float64) if not complex_ else None
     except (TypeError, ValueError):
-        raise TypeError(
-            f"{name} must be an array of real numbers, got {type(x).__name__}"
-        ) from None
-    if shape is not None:
+        raise TypeError(f"{name} must be an array of real numbers (a rectangular one), got "
+                        f"{type(x).__name__}") from None
+    if complex_:
+        raise TypeError(f"{name} must be real, got complex values")
+    if shape is not None and not (   # the common case inline: (..., 4) and the like
+            type(shape) is tuple and shape and shape[0] is Ellipsis and sizes is None
+            and at_least is None and a.ndim >= len(shape) - 1
+            and a.shape[a.ndim - len(shape) + 1:] == shape[1:]):
         check_shape(a, name, shape, sizes=sizes, at_least=at_least, why=why)
     return a
 
