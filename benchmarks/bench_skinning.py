@@ -238,7 +238,8 @@ def bench_skinning(sizes, bones, repeat, n_frames):
     print("libigl gets; 'best' is the faster of the two.  'LBS call' is linear_blend_skinning(V,")
     print("weights, T), which checks and lays out V and the weights again on every call.")
     print(f"libigl and the dense weights only up to {PEER_MAX_VERTICES} vertices ('-').")
-    dash = lambda x, f: format(x, f) if x is not None else "-".rjust(int(f.split(".")[0]))  # noqa: E731
+    def dash(x, f):
+        return format(x, f) if x is not None else "-".rjust(int(f.split(".")[0]))
     print(f"{'vertices':>9} {'bones':>5} | {'libigl LBS':>10} {'LBS sparse':>10} {'LBS dense':>10} "
           f"{'LBS call':>9} {'DQS':>8} | {'igl/best':>8} {'igl/sparse':>10} {'igl/call':>8}")
     for r in rows:
@@ -318,10 +319,11 @@ def main(argv=None) -> int:
     cached = [r for r in rows if r["nv"] == 100_000]
     roof_ok = bool(large) and all(r["roof"] / r["sparse"] >= 1 / 1.5 for r in large)
     big = [r for r in rows if r["nv"] == 100_000 and r["nb"] == 30][0]
-    fmt = lambda rs, key, t: ", ".join(f"{r['nv']:.0e}/{r['nb']}: {r[key] / r[t]:.2f}"  # noqa: E731
-                                       for r in rs)
-    print("\ntargets:")
-    print(f"  LBS (Skin) at least as fast as libigl where libigl runs:  {'yes' if lbs_ok else 'NO'}")
+    fmt = lambda rs, key, t: ", ".join(  # noqa: E731
+        f"{r['nv'] // 1000}k x {r['nb']} bones {r[key] / r[t]:.2f}" for r in rs)
+    print(f"\ntargets (load average now {os.getloadavg()[0]:.2f}):")
+    print(f"  LBS (Skin) at least as fast as libigl where libigl runs: "
+          f"{'yes' if lbs_ok else 'NO'}")
     print(f"  LBS sparse on large inputs (beyond the cache) within 1.5x of the memory roofline: "
           f"{'yes' if roof_ok else 'NO'} (roof/LBS {fmt(large, 'roof', 'sparse')})")
     print(f"    at 100k vertices, in cache (shown, not the target): roof/LBS "
