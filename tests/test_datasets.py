@@ -95,13 +95,13 @@ def test_load_broad_trial_bad_files(tmp_path):
     with pytest.raises(ValueError, match=r"keys \['opt_quat'\] are missing"):
         datasets.load_broad_trial(tmp_path / "nokey.hdf5")
     _write(tmp_path / "short.hdf5", imu_acc=np.zeros((3, 3)))
-    with pytest.raises(ValueError, match=r"imu_acc must have shape \(4, 3\), got \(3, 3\)"):
+    with pytest.raises(ValueError, match=r"imu_acc must have shape \(4, 3\), got shape \(3, 3\)"):
         datasets.load_broad_trial(tmp_path / "short.hdf5")
     _write(tmp_path / "norate.hdf5", rate=None)
     with pytest.raises(ValueError, match="no 'sampling_rate' attribute"):
         datasets.load_broad_trial(tmp_path / "norate.hdf5")
     _write(tmp_path / "zerorate.hdf5", rate=0.0)
-    with pytest.raises(ValueError, match="sampling_rate must be > 0 Hz"):
+    with pytest.raises(ValueError, match="sampling_rate must be a finite number > 0 Hz, got 0.0"):
         datasets.load_broad_trial(tmp_path / "zerorate.hdf5")
     _write(tmp_path / "notunit.hdf5", opt_quat=np.tile([2.0, 0, 0, 0], (4, 1)))
     with pytest.raises(ValueError, match="unit quaternions"):

@@ -197,9 +197,9 @@ def test_only_datasets_builds_the_shared_data_fallback():
 # --------------------------------------------------------------------------------------
 # argument checking lives in vrmath._validate (issue 12 §2)
 # --------------------------------------------------------------------------------------
-#: Modules that check the content of *files* (an OBJ's faces against another OBJ, an
-#: HDF5 attribute), not the arguments of a function; their messages name the file.
-FILE_CHECKERS = {"vrmath.io", "vrmath.datasets"}
+#: Modules that compare *files* with each other (an ICT target's OBJ against the neutral's:
+#: vertices and triangles in one message), not the arguments of a function.
+FILE_CHECKERS = {"vrmath.io"}
 
 #: Words of the weights rules' messages (check_weights, check_index_range).
 WEIGHT_RULE_WORDS = ("sum to 1", "must be non-negative", "index out of range", "all weights zero")
@@ -301,7 +301,7 @@ def test_argument_rules_live_in_validate():
     rule: it calls the helper (one message format, one place to fix)."""
     found = {}
     for m, p in _modules().items():
-        if m == "vrmath._validate" or m in FILE_CHECKERS or m.startswith("vrmath.grading"):
+        if m == "vrmath._validate" or m in FILE_CHECKERS:
             continue
         hits = hand_written_checks(p.read_text())
         if hits:

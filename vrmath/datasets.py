@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._validate import as_real, check_shape
 from .frames import enu_to_yup_orientation
 from .fusion import ImuRecording
 
@@ -178,13 +179,10 @@ def load_broad_trial(path: str | os.PathLike) -> ImuRecording:
         q_enu = np.asarray(f["opt_quat"][()], dtype=np.float64)
         movement = np.asarray(f["movement"][()]).astype(bool).reshape(-1)
     n = gyro.shape[0]
-    shapes = {"imu_gyr": (gyro.shape, (n, 3)), "imu_acc": (accel.shape, (n, 3)),
-              "opt_quat": (q_enu.shape, (n, 4)), "movement": (movement.shape, (n,))}
-    for key, (got, want) in shapes.items():
-        if got != want:
-            raise ValueError(f"path: {p.name}: {key} must have shape {want}, got {got}")
-    if not (rate > 0.0 and np.isfinite(rate)):
-        raise ValueError(f"path: {p.name}: sampling_rate must be > 0 Hz, got {rate}")
+    for key, a, want in (("imu_gyr", gyro, (n, 3)), ("imu_acc", accel, (n, 3)),
+                         ("opt_quat", q_enu, (n, 4)), ("movement", movement, (n,))):
+        check_shape(a, f"path: {p.name}: {key}", want)
+    rate = as_real(rate, f"path: {p.name}: sampling_rate", positive=True, what=" Hz")
     # a row is either a whole reference quaternion or all NaN (marker lost)
     q_enu[np.isnan(q_enu).any(axis=1)] = np.nan
     orientation = enu_to_yup_orientation(q_enu)
