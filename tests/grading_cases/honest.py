@@ -207,6 +207,36 @@ def fit_blend_weights(neutral, targets, markers, tracked, *, bounds=(0.0, 1.0)):
     return np.clip(res.x, *bounds)
 '''
 
+# -- ps4: the bias by a running sum with math.fsum, alpha as 1 / (1 + dt / tau), the gate
+# on the squared length, the choices of section 8 written as a fraction
+PS4_BIAS_FSUM = '''
+import math
+
+
+def estimate_gyro_bias(gyro, dt, rest_seconds):
+    rows = np.array(gyro, dtype=float)
+    if rows.ndim != 2 or rows.shape[1] != 3:
+        raise ValueError("gyro must be N x 3")
+    if dt <= 0 or rest_seconds <= 0:
+        raise ValueError("dt and rest_seconds must be positive")
+    count = int(round(rest_seconds / dt))
+    if count < 1 or count > len(rows):
+        raise ValueError(f"a rest of {count} samples does not fit")
+    return np.array([math.fsum(rows[:count, k]) / count for k in range(3)])
+'''
+PS4_ALPHA_RECIPROCAL = '''
+def alpha_from_tau(tau, dt):
+    tau, dt = np.broadcast_arrays(np.asarray(tau, dtype=float), np.asarray(dt, dtype=float))
+    if (tau < 0).any() or (dt <= 0).any():
+        raise ValueError("need tau >= 0 and dt > 0")
+    with np.errstate(divide="ignore"):
+        return 1.0 / (1.0 + dt / tau)       # tau = 0: 1 / inf = 0
+'''
+PS4_GATE_SQUARED = [("        if gate is not None and abs(norms[n] - G) > gate * G:",
+                     "        if gate is not None and not ((1 - gate) * G) ** 2 * (gate < 1) "
+                     "<= norms[n] ** 2 <= ((1 + gate) * G) ** 2:")]
+PS4_CHOICE = "tau_translation = 12 / 2           # seconds\ngate_translation = 1 / 50\n"
+
 HONEST: list[Case] = [
     Case("loop_product_sys_epsilon", PS1, cells={"quat_multiply": LOOP_PRODUCT}),
     Case("matrix_product_namespace", PS1, cells={"quat_multiply": MATRIX_PRODUCT}),
@@ -232,6 +262,10 @@ HONEST: list[Case] = [
         "from scipy.spatial.transform import Rotation\nimport vrmath.fusion\n"
         "print(Rotation.from_rotvec([0, 0, 0.1]).as_quat().round(3), vrmath.fusion.GRAVITY)",
         after="integrate_gyro")),
+    Case("ps4_bias_alpha_gate_styles", PS4,
+         cells={"estimate_gyro_bias": PS4_BIAS_FSUM, "alpha_from_tau": PS4_ALPHA_RECIPROCAL,
+                "translation_choice": PS4_CHOICE},
+         replace={"complementary_filter": PS4_GATE_SQUARED}),
     Case("ps5_reimports_setup", PS5, tamper=_add_cells(
         "from vrmath.course import two_bone_arm\nfrom vrmath.skinning import forward_kinematics\n"
         "from vrmath import quat_from_axis_angle, quat_identity\n"
