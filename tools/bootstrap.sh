@@ -29,6 +29,8 @@ SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
 #   with npm (for example from another repository) keeps it.
 debs=(libosmesa6 libgl1-mesa-dri libegl1 chromium bubblewrap libnss-wrapper)
 command -v npm >/dev/null 2>&1 || debs+=(nodejs npm)
+# postgresql: tests/test_grading_dask.py starts a private server for the PostgreSQL gradebook.
+[[ ",$EXTRAS," == *,test,* ]] && debs+=(postgresql)
 missing=()
 for p in "${debs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

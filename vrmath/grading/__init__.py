@@ -7,6 +7,7 @@
 * :mod:`vrmath.grading.integrity` - the runtime audit inside the grading kernel;
 * :mod:`vrmath.grading.execute` - nbgrader's Execute asking that audit around each test;
 * :mod:`vrmath.grading.sandbox` - a bubblewrap-sandboxed grading kernel (a provisioner);
+* :mod:`vrmath.grading.dask_grading` - one Dask task per submission, the gradebook the client's;
 * :mod:`vrmath.grading.cli` - the ``vrmath-grade ASSIGNMENT`` command.
 
 >>> from vrmath.grading import grading_dir
@@ -67,7 +68,8 @@ def course_paths(root: str | os.PathLike[str], overrides: object = None) -> dict
     grading = grading_dir(root)
     out = {"release_directory": str(Path(root, RELEASE_DIR)),
            "submitted_directory": str(grading / "submitted"),
-           "db_url": "sqlite:///" + str(grading / GRADEBOOK)}
+           # as nbgrader_config.py says: $VRMATH_GRADEBOOK_URL (PostgreSQL on a hub), else sqlite
+           "db_url": os.environ.get("VRMATH_GRADEBOOK_URL") or "sqlite:///" + str(grading / GRADEBOOK)}
     section = getattr(overrides, "CourseDirectory", None) if overrides is not None else None
     for key in out:
         if section is not None and key in section:

@@ -5,12 +5,18 @@ For every submission in ``$VRMATH_GRADING_DIR/submitted/*/ASSIGNMENT``:
 1. the static audit against the release (:mod:`vrmath.grading.audit`: repaired locked
    cells, stray files, code for review; none of it changes a score);
 2. the student's previous grades are removed from the gradebook (a failed run must
-   never leave an older score standing), then ``nbgrader autograde`` runs in the
-   bubblewrap sandbox (:mod:`vrmath.grading.sandbox`), each notebook in a kernel of its
-   own that was started while the notebook before it was graded (``--prestart``), in one
-   or more grading processes (``--jobs``), with the runtime audit
-   (:mod:`vrmath.grading.integrity`): a test cell that runs while what it relies on was
-   tampered with scores 0, and its output says why;
+   never leave an older score standing), then ``nbgrader autograde`` runs as one Dask
+   task per submission (:mod:`vrmath.grading.dask_grading`): on a ``LocalCluster`` of
+   ``--jobs`` processes, on the ``dask worker`` processes of ``--scheduler`` (other
+   machines, SLURM), or in this process with ``--jobs 1``.  Each task grades in its
+   worker's own copy of the release with a gradebook of its own, in the bubblewrap
+   sandbox (:mod:`vrmath.grading.sandbox`), each notebook in a kernel of its own that was
+   started while the notebook before it was graded (``--prestart``), with the runtime
+   audit (:mod:`vrmath.grading.integrity`): a test cell that runs while what it relies on
+   was tampered with scores 0, and its output says why.  The task sends back the
+   autograded notebooks, every cell's grade and the findings; this process alone writes
+   the class gradebook (sqlite on local disk or any SQLAlchemy URL, PostgreSQL for a
+   hub) and ``autograded/``;
 3. ``nbgrader generate_feedback`` writes the students' HTML (hidden tests removed; a
    summary of every test cell's score and reason at the top, the grader's findings that
    changed a score with their reason; maths as MathML, no CDN), in one batch for the class.
@@ -32,13 +38,13 @@ import logging
 import os
 import shutil
 import sys
-import tempfile
 from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
 from .audit import Finding
+from .dask_grading import sandbox_config  # public here, as before
 
 if TYPE_CHECKING:
     from traitlets.config import Config
@@ -73,45 +79,6 @@ class Result:
         if worst is not None:
             line += f" (first: {worst.cell}: {worst.message})"
         return line[:117] + "..." if len(line) > 120 else line
-
-
-def sandbox_config(root: Path, release: Path, run_dir: Path, timeout: int | None = None) -> Config:
-    """nbgrader overrides that run autograde's kernels in the sandbox (``release`` is the
-    assignment's folder in the release directory)."""
-    from nbconvert.preprocessors import ClearMetadataPreprocessor
-    from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern,
-                                        LimitOutput, SaveAutoGrades)
-
-    from traitlets.config import Config
-
-    from ..datasets import data_root
-    from .assignments import surface
-    from .sandbox import SandboxExecute, kept_numba_cache, preload_modules, warm_numba_cache, withheld_vrmath
-    c = Config()
-    c.Autograde.autograde_preprocessors = [
-        SandboxExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
-        SaveAutoGrades, AssignLatePenalties, CheckCellMetadata]
-    assignment = release.name
-    graded = surface(assignment)
-    c.SandboxKernelManager.run_dir = str(run_dir)
-    c.SandboxKernelManager.vrmath_dir = str(withheld_vrmath(run_dir / "vrmath", graded))
-    c.SandboxKernelManager.hidden_modules = list(graded.hidden_modules)
-    try:        # compiled once and kept between runs
-        warm = kept_numba_cache()
-    except OSError:     # no writable cache folder: compile for this run only
-        warm = warm_numba_cache(run_dir / "numba-warm")
-    c.SandboxKernelManager.numba_warm = str(warm)
-    data = data_root()
-    c.SandboxKernelManager.data_dir = str(data.resolve()) if data is not None else ""
-    c.SandboxKernelManager.allowed_files = sorted(
-        p.relative_to(release).as_posix() for p in release.rglob("*")
-        if p.is_file() and p.suffix != ".ipynb")
-    # the release's own copies, not the student's (nor files a student left out)
-    c.SandboxKernelManager.files_dir = str(release)
-    c.SandboxKernelManager.preload = list(dict.fromkeys(preload_modules(release) + graded.modules()))
-    if timeout:
-        c.Execute.timeout = timeout
-    return c
 
 
 def _preconditions(root: Path, overrides: Any, assignment: str, students: Sequence[str] | None) -> None:
@@ -154,81 +121,6 @@ def _submissions(api: Any, assignment: str) -> list[str]:
     return sorted(p.parent.name for p in base.glob(f"*/{assignment}") if p.is_dir())
 
 
-def guarded_config(run_dir: Path, penalties: bool = True) -> Config:
-    """Plain nbgrader kernels (no sandbox) with the runtime audit."""
-    from nbconvert.preprocessors import ClearMetadataPreprocessor
-    from nbgrader.preprocessors import (AssignLatePenalties, CheckCellMetadata, IgnorePattern,
-                                        LimitOutput, SaveAutoGrades)
-    from traitlets.config import Config
-
-    from .execute import GuardedExecute
-    c = Config()
-    c.Autograde.autograde_preprocessors = [
-        GuardedExecute, IgnorePattern, ClearMetadataPreprocessor, LimitOutput,
-        SaveAutoGrades, AssignLatePenalties, CheckCellMetadata]
-    return c
-
-
-def _runtime_findings(run_dir: Path, student: str) -> list[Finding]:
-    """What the runtime audit found in ``student``'s notebooks (see :mod:`.execute`)."""
-    out: list[Finding] = []
-    for path in sorted((run_dir / "findings" / student).glob("*.json")):
-        nb = path.stem
-        for f in json.loads(path.read_text()):
-            cell = f.get("cell") or nb
-            out.append(Finding(f.get("level", "review"), cell, f.get("message", "")))
-    return list(dict.fromkeys(out))
-
-
-def _autograde(api: Any, assignment: str, student: str) -> tuple[str, str]:
-    """nbgrader autograde of one submission: ``(status, error report)``."""
-    out = api.autograde(assignment, student, force=True, create=True)
-    if out["success"]:
-        return "graded", ""
-    log = [ln for ln in (out.get("log") or "").splitlines() if "rror" in ln]
-    return "failed", "\n".join(log[-12:]) + "\n" + (out.get("error") or "")[-1500:]
-
-
-#: the grading process's nbgrader and kernel pool (set by :func:`_worker_init`)
-_WORKER: dict[str, Any] = {}
-
-
-def _kernel_pool(api: Any, release: Path, size: int, budget: Any) -> Any:
-    """Kernels started ahead of need for the notebooks of ``release`` (sandbox only)."""
-    from .sandbox import KernelPool
-    nbs = sorted(release.glob("*.ipynb"))
-    name = "python3"
-    if nbs:
-        name = json.loads(nbs[0].read_text()).get("metadata", {}).get("kernelspec", {}).get("name", name)
-    # a fixed folder: the submission's is not known when the kernel starts
-    return KernelPool(api.config, cwd=f"/home/student/{release.name}", kernel_name=name,
-                      size=size, budget=budget)
-
-
-def _worker_init(root: str, cfg: Config, release: str, prestart: int, budget: Any) -> None:
-    """Set up a grading process once: its nbgrader and its pool of sandboxed kernels."""
-    import warnings
-
-    from sqlalchemy.exc import SAWarning
-
-    from .pipeline import nbgrader_api, nbgrader_speedups
-    from .sandbox import LaunchBudget
-    warnings.filterwarnings("ignore", category=SAWarning)
-    api = nbgrader_api(Path(root), cfg)
-    api.log.setLevel(logging.WARNING)
-    _WORKER["api"] = api
-    nbgrader_speedups().__enter__()          # for the life of this grading process
-    if prestart:
-        pool = _kernel_pool(api, Path(release), prestart, LaunchBudget(shared=budget))
-        pool.fill()
-        _WORKER["pool"] = pool.activate()
-
-
-def _autograde_one(assignment: str, student: str) -> tuple[str, str]:
-    """:func:`_autograde` in a worker process (its own nbgrader, same gradebook)."""
-    return _autograde(_WORKER["api"], assignment, student)
-
-
 def _zero(gb: Any, assignment: str, student: str) -> None:
     """A failed submission scores 0: nothing it half-wrote, nor an old grade, may count."""
     from nbgrader.api import MissingEntry
@@ -257,8 +149,14 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
                      sandbox: bool = True, timeout: int | None = None,
                      feedback: bool | Sequence[str] = True,
                      progress: bool = True, overrides: Config | None = None,
-                     penalties: bool = True, jobs: int = 1, prestart: int = 1) -> list[Result]:
+                     penalties: bool = True, jobs: int = 1, prestart: int = 1,
+                     scheduler: str | None = None) -> list[Result]:
     """Audit, autograde and return feedback for every (or the given) submission.
+
+    Each submission is one task (:func:`vrmath.grading.dask_grading.grade_submission`),
+    graded in a worker's own copy of the course; this process alone writes the class
+    gradebook and the ``autograded/`` folder, as the results arrive, then writes the
+    feedback.
 
     Parameters
     ----------
@@ -282,12 +180,16 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
         Score 0 the test cells the runtime audit found tampered with (default True;
         False only reports, to test the sandbox's defences alone).
     jobs : int
-        Submissions autograded at the same time (one process each, sharing the
-        gradebook); 2 suits a 2-core machine.
+        Without a scheduler: the worker processes of a Dask ``LocalCluster`` (one thread
+        each); 2 suits a 2-core machine; 1 grades in this process, without Dask.
     prestart : int
         Sandboxed kernels each grading process keeps starting ahead of need
         (:class:`vrmath.grading.sandbox.KernelPool`; each grades one notebook and is
         then killed); 0 starts each kernel when its notebook comes up.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://HOST:PORT``) whose ``dask worker``
+        processes grade (default ``$DASK_SCHEDULER_ADDRESS``, read now, not when dask was
+        imported); ``jobs`` is then ignored.
 
     Returns
     -------
@@ -296,7 +198,8 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
     from .pipeline import course_root, load_config
     root = Path(root) if root else course_root()
     _preconditions(root, overrides, assignment, students)
-    cd_config = load_config(root, overrides)
+    scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    course_config = load_config(root)
 
     import warnings
 
@@ -306,91 +209,111 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
     from traitlets.config import Config
     # nbgrader's own session handling after a removed submission; harmless
     warnings.filterwarnings("ignore", category=SAWarning)
-    from nbgrader.coursedir import CourseDirectory
 
+    from . import dask_grading as dg
     from .audit import audit_submission
+    from .feedback import feedback_config
     from .pipeline import gradebook, nbgrader_api, nbgrader_speedups
-    cd = CourseDirectory(config=cd_config)
+    cfg = Config()
+    cfg.merge(feedback_config())        # per-cell summary, maths without a CDN
+    if overrides is not None:
+        cfg.merge(overrides)
+    api = nbgrader_api(root, cfg)
+    api.log.setLevel(logging.WARNING)
+    cd = api.coursedir
     release = Path(cd.format_path(cd.release_directory, ".", assignment))
-    with tempfile.TemporaryDirectory(prefix="vrmath-grade-") as tmp:
-        cfg = Config()
-        if sandbox:
-            cfg.merge(sandbox_config(root, release, Path(tmp), timeout))
-        else:
-            cfg.merge(guarded_config(Path(tmp)))
-            if timeout:
-                cfg.Execute.timeout = timeout
-        cfg.GuardedExecute.findings_dir = str(Path(tmp) / "findings")
-        cfg.GuardedExecute.enforce = bool(penalties)
-        from .feedback import feedback_config
-        cfg.merge(feedback_config())        # per-cell summary, maths without a CDN
-        if overrides is not None:
-            cfg.merge(overrides)
-        api = nbgrader_api(root, cfg)
-        api.log.setLevel(logging.WARNING)
-        names = list(students) if students else _submissions(api, assignment)
-        sub_root = Path(api.coursedir.format_path(api.coursedir.submitted_directory, ".", "."))
-        results = [Result(st) for st in names]
-        n_notebooks = len(names) * max(1, len(list(release.glob("*.ipynb"))))
-        prestart = prestart if sandbox and names else 0
-        bar = tqdm(total=len(names), desc=f"grading {assignment}", unit="nb", disable=not progress,
-                   file=sys.stderr)
-        with ExitStack() as stack:
-            stack.enter_context(nbgrader_speedups())
-            workers = None
-            if jobs > 1 and len(names) > 1:
-                import multiprocessing as mp
-                from concurrent.futures import ProcessPoolExecutor
-                ctx = mp.get_context("spawn")
-                budget = ctx.Value("i", n_notebooks if prestart else 0)
-                workers = stack.enter_context(ProcessPoolExecutor(
-                    min(jobs, len(names)), mp_context=ctx, initializer=_worker_init,
-                    initargs=(str(root), cfg, str(release), prestart, budget)))
-            elif prestart:
-                from .sandbox import LaunchBudget
-                # kernels boot while the submissions are audited, and later each while
-                # the notebook before it is graded
-                stack.enter_context(_kernel_pool(api, release, prestart, LaunchBudget(n_notebooks)))
-            futures = {}
-            with gradebook(api) as gb:
-                for res in results:
-                    res.findings = audit_submission(release, sub_root / res.student / assignment, assignment)
-                    try:       # no old grade may outlive a run that fails
-                        gb.remove_submission(assignment, res.student)
-                    except MissingEntry:
-                        pass
-                    # ... nor old feedback (a failed run writes none)
-                    old = Path(api.coursedir.format_path(api.coursedir.feedback_directory,
-                                                         res.student, assignment))
-                    if old.is_dir():
-                        shutil.rmtree(old)
-                        if not any(old.parent.iterdir()):
-                            old.parent.rmdir()
-                    if workers is not None:   # graded while the next ones are audited
-                        futures[workers.submit(_autograde_one, assignment, res.student)] = res
-            if workers is not None:
-                from concurrent.futures import as_completed
-                for fut in as_completed(futures):
-                    try:
-                        futures[fut].status, futures[fut].error = fut.result()
-                    except Exception as e:   # a grading process died: that student fails
-                        futures[fut].status, futures[fut].error = "failed", repr(e)
-                    bar.update()
-            else:
-                for res in results:
-                    res.status, res.error = _autograde(api, assignment, res.student)
-                    bar.update()
-        bar.close()
+    names = list(students) if students else _submissions(api, assignment)
+    sub_root = Path(cd.format_path(cd.submitted_directory, ".", "."))
+    results = {st: Result(st) for st in names}
+    bar = tqdm(total=len(names), desc=f"grading {assignment}", unit="nb", disable=not progress,
+               file=sys.stderr)
+    with ExitStack() as stack:
+        stack.enter_context(nbgrader_speedups())
         with gradebook(api) as gb:
-            for res in results:
-                res.findings += _runtime_findings(Path(tmp), res.student)
-                if res.status != "graded":
-                    _zero(gb, assignment, res.student)
-                _read_back(gb, assignment, res)
-        if feedback:
-            wanted = results if feedback is True else [r for r in results if r.student in set(feedback)]
-            _feedback(api, assignment, [r for r in wanted if r.status == "graded"], progress)
-    return results
+            course = dg.make_course(api, gb, assignment, course_config, overrides, sandbox=sandbox,
+                                    timeout=timeout, penalties=penalties,
+                                    prestart=prestart if sandbox and names else 0)
+        here = client = None
+        if sandbox and names and not scheduler:
+            # this machine's workers find vrmath's kernels compiled (once, not each of them)
+            from .sandbox import kept_numba_cache
+            try:
+                kept_numba_cache()
+            except OSError:     # no writable cache folder: each worker compiles for itself
+                pass
+        if scheduler or (jobs > 1 and len(names) > 1):
+            client, workers = stack.enter_context(dg.dask_client(scheduler, min(jobs, len(names))))
+            course_key = client.submit(dg._identity, course, key=f"vrmath-course-{course.key}-"
+                                       f"{os.urandom(4).hex()}", pure=False)
+        else:
+            # in this process: kernels boot while the submissions are audited, and later
+            # each while the notebook before it is graded
+            here = dg.WorkerCourse(course)
+            stack.callback(here.close)
+            here.warm()
+            workers = 1
+        todo = []
+        with gradebook(api) as gb:
+            for i, res in enumerate(results.values()):
+                res.findings = audit_submission(release, sub_root / res.student / assignment, assignment)
+                extension = dg.old_extension(gb, assignment, res.student)
+                try:       # no old grade may outlive a run that fails
+                    gb.remove_submission(assignment, res.student)
+                except MissingEntry:
+                    pass
+                # ... nor old feedback (a failed run writes none)
+                old = Path(cd.format_path(cd.feedback_directory, res.student, assignment))
+                if old.is_dir():
+                    shutil.rmtree(old)
+                    if not any(old.parent.iterdir()):
+                        old.parent.rmdir()
+                args = (res.student, dg.submission_files(api, assignment, res.student), extension,
+                        i < len(names) - workers)
+                if client is not None:    # graded while the next ones are audited
+                    todo.append(client.submit(dg.grade_submission, course_key, *args, pure=False,
+                                              key=f"vrmath-grade-{res.student}-{os.urandom(4).hex()}"))
+                else:
+                    todo.append(args)
+        with gradebook(api) as gb:
+            for graded in _graded(todo, here, client):
+                res = results[graded.student]
+                dg.store(gb, api, assignment, graded)
+                res.status, res.error = graded.status, graded.error
+                res.findings += graded.findings
+                bar.update()
+        if client is not None:
+            dg.forget_everywhere(client, course.key)
+    bar.close()
+    with gradebook(api) as gb:
+        for res in results.values():
+            if res.status != "graded":
+                _zero(gb, assignment, res.student)
+            _read_back(gb, assignment, res)
+    out = list(results.values())
+    if feedback:
+        wanted = out if feedback is True else [r for r in out if r.student in set(feedback)]
+        _feedback(api, assignment, [r for r in wanted if r.status == "graded"], progress)
+    return out
+
+
+def _graded(todo: list[Any], here: Any, client: Any) -> Any:
+    """The :class:`~vrmath.grading.dask_grading.Graded` of every task, as each is done."""
+    from . import dask_grading as dg
+    if client is None:
+        for args in todo:
+            yield here.grade(*args)
+        return
+    from distributed import as_completed
+    for fut in as_completed(todo, loop=client.loop):
+        try:
+            yield fut.result()
+        except Exception as e:   # its workers kept dying (Dask gave up on it): that student fails
+            yield dg.Graded(_student_of(fut), error=f"the grading task was lost: {e!r}")
+
+
+def _student_of(fut: Any) -> str:
+    """The student of a grading task (its key is ``vrmath-grade-STUDENT-RANDOM``)."""
+    return str(fut.key)[len("vrmath-grade-"):].rsplit("-", 1)[0]
 
 
 def _feedback(api: Any, assignment: str, graded: list[Result], progress: bool) -> None:
@@ -460,7 +383,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-feedback", action="store_true", help="skip generate_feedback")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
-                   help="grading processes (default: 2, or 1 on a 1-core machine)")
+                   help="worker processes of the local Dask cluster (default: 2, or 1 on a 1-core "
+                        "machine; 1 grades in this process, without Dask)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="grade on the `dask worker` processes of this Dask scheduler (default: "
+                        "$DASK_SCHEDULER_ADDRESS; else a local cluster of --jobs processes)")
     p.add_argument("--prestart", type=int, default=1,
                    help="sandboxed kernels each grading process starts ahead of need (default 1; "
                         "0: each kernel starts when its notebook comes up)")
@@ -469,7 +396,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     root = course_root()
     results = grade_assignment(a.assignment, root=root, students=a.students, sandbox=not a.no_sandbox,
                                timeout=a.timeout, feedback=not a.no_feedback, progress=not a.quiet,
-                               jobs=a.jobs, prestart=a.prestart)
+                               jobs=a.jobs, prestart=a.prestart, scheduler=a.scheduler)
     print(summary_table(results))
     out = _write_reports(root, a.assignment, results)
     failed = [r for r in results if r.status != "graded"]
