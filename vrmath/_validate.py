@@ -183,7 +183,7 @@ def as_real(x: Any, name: str, *, what: str = "", positive: bool = False,
     return v
 
 
-def as_index_array(x: Any, name: str, shape: Shape | list[Shape], *,
+def as_index_array(x: Any, name: str, shape: Shape | list[Shape] | None, *,
                    sizes: dict[str, int] | None = None, at_least: dict[str, int] | None = None,
                    integral_floats: bool = False, why: str = "") -> np.ndarray:
     """An integer array (int64) of the given shape: indices into something.
@@ -196,7 +196,8 @@ def as_index_array(x: Any, name: str, shape: Shape | list[Shape], *,
         if not (integral_floats and a.dtype.kind == "f" and np.all(np.isfinite(a))
                 and np.all(a == np.round(a))):
             raise TypeError(f"{name} must be integers, got dtype {a.dtype}")
-    check_shape(a, name, shape, sizes=sizes, at_least=at_least, why=why)
+    if shape is not None:
+        check_shape(a, name, shape, sizes=sizes, at_least=at_least, why=why)
     return a.astype(np.int64, copy=False)
 
 
@@ -259,15 +260,13 @@ def as_weights(weights: Any, name: str = "weights", *, n_vertices: int | None = 
                 f"{len(weights)} items"
             )
         idx_raw, w_raw = weights
-        idx = as_index_array(idx_raw, f"{name}: bone indices", (...,), integral_floats=True)
+        idx = as_index_array(idx_raw, f"{name}: bone indices", None, integral_floats=True)
         w = as_float_array(w_raw, f"{name} (the weights of the (indices, weights) pair)")
-        try:
-            check_shape(w, "weights", ("V", "K"), sizes=check_shape(idx, "indices", ("V", "K")))
-        except ValueError:
+        if not (idx.ndim == 2 and w.shape == idx.shape):     # the pair's rule: both (V, K)
             raise ValueError(
                 f"{name}: sparse weights must be a tuple (indices, weights) of arrays of the "
                 f"same shape (V, K), got indices {idx.shape} and weights {w.shape}"
-            ) from None
+            )
         dense = False
     else:
         w = as_float_array(weights, name, ("V", "B"), why=" (dense weights) or a tuple "
