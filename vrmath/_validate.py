@@ -112,6 +112,10 @@ def check_shape(a: np.ndarray, name: str, shape: Shape | list[Shape], *,
                 return {}
         elif got == shape:
             return {}
+    if type(shape) is tuple and not at_least:   # one spec with names: no list, no bounds
+        bound = _match(a.shape, shape, sizes or {})
+        if bound is not None:
+            return bound
     specs = shape if isinstance(shape, list) else [shape]
     sizes = sizes or {}
     at_least = at_least or {}
