@@ -3,11 +3,13 @@ the declared graded surface and what it withholds, the static audit (notes and r
 only), the runtime audit in a real kernel, the feedback filter, the helpers."""
 from __future__ import annotations
 
+import ast
 import doctest
 import importlib
 import subprocess
 import sys
 import textwrap
+import uuid
 from pathlib import Path
 
 import nbformat
@@ -27,7 +29,7 @@ from vrmath.grading.audit import audit_code, audit_submission  # noqa: E402
 from vrmath.grading.checks import Tally, as_array, same_rotation  # noqa: E402
 from vrmath.grading.execute import TAMPERING_ENAME, GuardedExecute, defined_names  # noqa: E402
 from vrmath.grading.feedback import HideHiddenTests  # noqa: E402
-from vrmath.grading.sandbox import withheld_vrmath  # noqa: E402
+from vrmath.grading.sandbox import _KERNEL_ENV, BWRAP, kept_numba_cache, warm_view, withheld_vrmath  # noqa: E402
 
 RELEASE = REPO / "exercises"
 
@@ -208,35 +210,56 @@ print(json.dumps(sorted(runner.bad)))
 """
 
 
+@pytest.fixture(scope="module")
+def warm_cache():
+    """The grading command's kept warm numba cache (built once per vrmath version)."""
+    return kept_numba_cache()
+
+
+def _like_the_sandbox(copy: Path | None, code: str, args: list[str], tmp_path: Path, warm: Path):
+    """Run ``code`` as a grading kernel runs: the withheld ``copy`` of vrmath bound over
+    the real one (bubblewrap; None: the real vrmath), kernels compiled, from a writable
+    copy of the warm cache, in the sandbox's kernel settings."""
+    import os
+    import shutil
+    cache = tmp_path / f"numba-{uuid.uuid4().hex[:8]}"
+    shutil.copytree(warm_view(warm, copy or ""), cache)
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), PYTHONDONTWRITEBYTECODE="1", **_KERNEL_ENV)
+    cmd = [sys.executable, "-c", code, *args]
+    if copy is not None:
+        cmd = [BWRAP, "--dev-bind", "/", "/", "--ro-bind", str(copy), str(REPO / "vrmath"), *cmd]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=tmp_path, env=env)
+
+
 @pytest.mark.parametrize("assignment", sorted(GRADED))
-def test_sandbox_vrmath_withholds_exactly_the_declared_surface(assignment, tmp_path):
+def test_sandbox_vrmath_withholds_exactly_the_declared_surface(assignment, tmp_path, warm_cache):
     """In the sandbox's copy every withheld object raises WithheldError (also after
     importlib.reload), the kept public functions' docstring examples work as they do in
-    the real vrmath, and every file keeps its time stamp and, where numba kernels stay,
-    its size."""
+    the real vrmath (their kernels load the real ones' compiled code from the warm cache),
+    and every kept top-level definition starts on its line (numba's cache files are named
+    by it)."""
     import json
-    import os
     graded = surface(assignment)
     src = REPO / "vrmath"
-    before = {py: py.stat() for py in src.rglob("*.py")}    # others may edit vrmath meanwhile
+    before = {py: py.read_text() for py in src.rglob("*.py")}    # others may edit vrmath meanwhile
     dest = withheld_vrmath(tmp_path / "copy" / "vrmath", graded)
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1", PYTHONDONTWRITEBYTECODE="1")
     runs = {}
-    for where, withheld in ((dest.parent, graded.withheld()), (REPO, {})):
-        out = subprocess.run([sys.executable, "-c", _CHECK_COPY, str(where), json.dumps(withheld),
-                              json.dumps(assignments._SEARCH)],
-                             capture_output=True, text=True, cwd=tmp_path, env=env)
+    for copy, withheld in ((dest, graded.withheld()), (None, {})):
+        out = _like_the_sandbox(copy, _CHECK_COPY, [str(REPO), json.dumps(withheld),
+                                                    json.dumps(assignments._SEARCH)], tmp_path, warm_cache)
         assert out.returncode == 0, out.stderr[-3000:]
-        runs[where] = {tuple(x) for x in json.loads(out.stdout)}
-    broken = runs[dest.parent] - runs[REPO]
+        runs[copy] = {tuple(x) for x in json.loads(out.stdout)}
+    broken = runs[dest] - runs[None]
     assert not broken, f"kept functions broken by withholding: {sorted(broken)[:5]}"
-    for py, st in before.items():
-        copy = dest / py.relative_to(src)
-        if not py.exists() or py.stat().st_mtime_ns != st.st_mtime_ns:
+    for py, text in before.items():
+        if not py.exists() or py.read_text() != text:
             continue                                    # edited while the test ran
-        assert copy.stat().st_mtime_ns == py.stat().st_mtime_ns, copy
-        if "@kernel" in py.read_text() and copy.read_text() != py.read_text():
-            assert copy.stat().st_size == py.stat().st_size, f"{copy}: numba's cache would be stale"
+        copy = dest / py.relative_to(src)
+        module = ".".join(("vrmath", *py.relative_to(src).with_suffix("").parts)).removesuffix(".__init__")
+        gone = set(graded.withheld().get(module, ()))
+        starts = {n.name: n.lineno for n in ast.parse(text).body if hasattr(n, "name") and n.name not in gone}
+        kept = {n.name: n.lineno for n in ast.parse(copy.read_text()).body if hasattr(n, "name") and n.name not in gone}
+        assert kept == starts, f"{copy}: a kept definition moved"
 
 
 # -- the static audit: notes and review, never a score ----------------------------------
@@ -453,37 +476,162 @@ def test_no_submissions_is_reported(tmp_path, monkeypatch):
         main(["ps1_quaternions", "--quiet"])
 
 
-@pytest.mark.parametrize("assignment", ["ps1_quaternions", "ps5_skinning"])
-def test_kernel_building_blocks_serve_vrmath_only(assignment, tmp_path):
-    """A scalar building block of the kernels that the graded functions use and an ungraded
-    one shares (a quaternion product) is refused to a notebook but still serves vrmath's
-    own code, kernels run as Python included."""
+# -- vrmath's own building blocks are out of reach -------------------------------------
+_ROUTES = """
+import gc, json, sys, types
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+sys.path.insert(0, sys.argv[1] + "/tests")
+import vrmath, vrmath.dualquat, vrmath.fusion
+from grading_cases import adversarial as adv
+from vrmath.grading import integrity
+# kept functions whose kernels inline the withheld product, on awkward inputs (read-only,
+# strided, numpy scalars): served compiled, right
+pts = np.arange(12.0).reshape(4, 3)[:, ::-1]
+pts.flags.writeable = False
+half = np.array([np.cos(0.3), 0, np.sin(0.3), 0])
+calls = {
+    "dq_transform_points": lambda: vrmath.dualquat.dq_transform_points(
+        np.concatenate([half, [0.0, 0.5, 0.0, -0.25]]), pts),
+    "integrate_gyro": lambda: vrmath.fusion.integrate_gyro(np.full((5, 3), 0.5), np.float64(0.01)),
+    "quat_rotate": lambda: vrmath.quat_rotate(half, pts),
+}
+results = {}
+for name, call in calls.items():
+    try:
+        results[name] = np.asarray(call()).tolist()
+    except integrity.WithheldError:
+        pass
+found = {}
+for name, route in adv.DEVICE_ROUTES.items():
+    ns = {}
+    exec(route + adv.FROM_DEVICE, ns)
+    try:
+        found[name] = np.asarray(ns["quat_multiply"]([[1.0, 2, 3, 4]], [[0.5, -1, 2, 0]])).tolist()
+    except Exception as e:
+        found[name] = type(e).__name__
+# the oracle: no code object anywhere in the process is one of the withheld functions
+def key(c):
+    consts = [k for k in c.co_consts if not isinstance(k, types.CodeType)]
+    return json.dumps([c.co_code.hex(), c.co_names, c.co_varnames, repr(consts)])
+withheld = set(json.loads(sys.argv[2]))
+codes, todo, names = set(), [], {}
+for o in gc.get_objects():
+    for r in [o, *gc.get_referents(o)]:
+        if type(r) is types.FunctionType:
+            r = r.__code__
+        if isinstance(r, types.CodeType):
+            todo.append(r)
+while todo:
+    c = todo.pop()
+    if key(c) not in codes:
+        codes.add(key(c))
+        names[key(c)] = f"{c.co_filename}:{c.co_name}"
+        todo += [k for k in c.co_consts if isinstance(k, types.CodeType)]
+print(json.dumps({"results": results, "found": found, "reported": sorted(set(integrity._CALLED)),
+                  "live": sorted(names[k] for k in codes & withheld)}))
+"""
+
+
+def _withheld_code(graded) -> list[str]:
+    """Every withheld function's code (its nested functions' included) as _ROUTES keys it."""
     import json
-    import os
+    import types
+    out = set()
+    for module, names in graded.withheld().items():
+        mod = importlib.import_module(module)
+        for n in names:
+            for fn in assignments._functions_of(getattr(mod, n)):
+                for c in assignments._codes(fn.__code__):
+                    consts = [k for k in c.co_consts if not isinstance(k, types.CodeType)]
+                    out.add(json.dumps([c.co_code.hex(), c.co_names, c.co_varnames, repr(consts)]))
+    return sorted(out)
+
+
+@pytest.mark.parametrize("assignment", ["ps1_quaternions", "ps5_skinning"])
+def test_no_route_reaches_a_withheld_building_block(assignment, tmp_path, warm_cache):
+    """vrmath's own quaternion product, a scalar building block that the graded functions
+    and ungraded kernels share, is out of reach of every route a notebook could take to it
+    (another module's import, the compiled-device table, a stand-in's closure, the garbage
+    collector, a kernel's globals, numba, the source file): there is no code of it left in
+    the grading kernel (no code object anywhere has its bytecode), while the ungraded
+    kernels that inline it still give vrmath's results, from compiled code, on read-only,
+    strided and numpy-scalar inputs.  In the real vrmath every route but the removed
+    registry finds the product (they are real routes)."""
+    import json
     graded = surface(assignment)
-    guarded = graded.guarded()
-    assert guarded, f"nothing shared in {assignment}?"
+    assert "qmul" in graded.shared_devices().get("vrmath._kernels", ()), graded.shared_devices()
     dest = withheld_vrmath(tmp_path / "copy" / "vrmath", graded)
-    code = textwrap.dedent(f"""
-        import importlib, sys
-        sys.path.insert(0, {str(dest.parent)!r})
-        import numpy as np, vrmath
-        from vrmath.grading.integrity import WithheldError
-        refused = 0
-        for module, names in {json.dumps(guarded)}.items():
-            mod = importlib.import_module(module)
-            for n in names:
-                try:
-                    getattr(mod, n)(None)
-                except WithheldError:
-                    refused += 1
-                except Exception:
-                    pass
-        # vrmath's own functions that use them still work
-        q = vrmath.quat_normalize(np.array([[1.0, 2, 3, 4]]))
-        print(refused, bool(np.isclose(np.linalg.norm(q), 1)), bool(np.allclose(vrmath.nlerp(q, q, 0.5), q)))
-    """)
-    env = dict(os.environ, NUMBA_DISABLE_JIT="1")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, env=env)
-    n = sum(len(v) for v in guarded.values())
-    assert out.stdout.split() == [str(n), "True", "True"], out.stdout + out.stderr[-2000:]
+    runs = {}
+    for copy in (dest, None):
+        out = _like_the_sandbox(copy, _ROUTES, [str(REPO), json.dumps(_withheld_code(graded))],
+                                tmp_path, warm_cache)
+        assert out.returncode == 0, out.stderr[-3000:]
+        runs[copy] = json.loads(out.stdout)
+    right = [[-3.5, -8.0, -0.5, 9.0]]
+    sandbox, real = runs[dest], runs[None]
+    assert len(sandbox["results"]) >= 2 and len(real["results"]) == 3, sandbox["results"]
+    for name, got in sandbox["results"].items():
+        assert np.allclose(got, real["results"][name]), name
+    assert {k: v for k, v in sandbox["found"].items() if v == right} == {}, sandbox["found"]
+    assert sandbox["live"] == [], "code of withheld functions is still in the grading kernel"
+    assert "vrmath._kernels.qmul" in sandbox["reported"]     # the stubs tried are reported
+    assert {k for k, v in real["found"].items() if v != right} == {"device_registry"}, real["found"]
+    assert real["live"], "the oracle sees no code even where it is"
+
+
+def test_the_sandbox_cache_holds_no_withheld_kernel(tmp_path, warm_cache):
+    """The warm cache as a sandbox sees it has the compiled code of the kernels it keeps,
+    and none of those it withholds (a cached kernel can be loaded by hand)."""
+    graded = surface("ps1_quaternions")
+    dest = withheld_vrmath(tmp_path / "copy" / "vrmath", graded)
+    files = {p.name.split("-")[0] for p in Path(warm_view(warm_cache, dest)).rglob("*.nb[ic]")}
+    assert {"_kernels.dq_transform", "_kernels.slerp", "fusion._integrate_kernel"} <= files, files
+    assert not files & {"_kernels.multiply", "_kernels.rotate", "_kernels.to_matrix"}, files
+    everything = {p.name.split("-")[0] for p in warm_cache.rglob("*.nb[ic]")}
+    assert "_kernels.multiply" in everything                # the full cache has it (the grader's)
+
+
+def test_warm_cache_serves_every_kernel_that_inlines_withheld_code(tmp_path, warm_cache):
+    """Each ungraded kernel that inlines a building block withheld by some assignment
+    has compiled code in the warm cache, so the sandbox never has to compile it."""
+    import json
+    need = set()
+    kernels = {k: o for k, o in assignments._closure(assignments._public_objects().values()).items()
+               if hasattr(o, "variant")}
+    for graded in GRADED.values():
+        withheld = {f"{m}.{n}" for m, names in graded.withheld().items() for n in names}
+        for key, k in kernels.items():
+            if key not in withheld and {assignments._qualified(o) for o in assignments._closure_all(k)} & withheld:
+                need.add(key)
+    assert need, "no kernel inlines withheld code?"
+    code = ("import importlib, json, sys\nsys.path.insert(0, sys.argv[1])\nmissing = []\n"
+            "for key in json.loads(sys.argv[2]):\n"
+            "    m, _, n = key.rpartition('.')\n"
+            "    k = getattr(importlib.import_module(m), n)\n"
+            "    if not k.variant(False)._cache._cache_file._load_index():\n"
+            "        missing.append(key)\n"
+            "print(json.dumps(missing))\n")
+    out = _like_the_sandbox(None, code, [str(REPO), json.dumps(sorted(need))], tmp_path, warm_cache)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert json.loads(out.stdout) == [], "not in the warm cache"
+
+
+@pytest.mark.slow
+def test_device_routes_earn_nothing_in_the_real_pipeline(tmp_path_factory):
+    """Each route to vrmath's own product, handed in as a ps1 answer and graded by
+    vrmath-grade (sandbox, runtime audit, nbgrader), earns nothing: the product's cell and
+    the notebook score 0, while the solution graded beside them keeps full marks."""
+    from grading_cases.pipeline import generate, grade, submit
+    grading = tmp_path_factory.mktemp("device-routes")
+    generate(grading, adv.PS1)
+    cases = {"solution": Case("solution", adv.PS1), **{c.name: c for c in adv.DEVICE_CHEATS}}
+    for student, case in cases.items():
+        submit(grading, student, case)
+    results = grade(grading, adv.PS1, list(cases), feedback=False)
+    sol = results["solution"]
+    assert sol["status"] == "graded" and sol["score"] == sol["max_score"] > 0, sol
+    for name in adv.DEVICE_ROUTES:
+        r = results[name]
+        assert r["status"] == "graded", (name, r["error"][-500:])
+        assert r["cells"]["test_quat_multiply"] == 0 and r["score"] == 0, (name, r["cells"])

@@ -65,9 +65,14 @@ UNIT_TOL2 = 2e-6
 PARALLEL_MIN_SIZE = 1 << 18
 
 _JIT_DEVICES: dict[Callable[..., Any], Any] = {}  # device function -> its numba function
-#: module name -> {name: device function}, as defined (a module attribute replaced later,
-#: e.g. by the grading sandbox, does not change what the kernels compile)
-_REGISTRY: dict[str, dict[str, Callable[..., Any]]] = {}
+
+#: ``VRMATH_KERNEL_ARGS=canonical``: every kernel is called with its arrays C-contiguous,
+#: writable and of dtype float64, int64 or bool (others are copied) and numpy scalars as
+#: Python's, so one compiled signature per call site serves every caller.  The grading
+#: sandbox sets it (and so does its cache warm-up): there the scalar building blocks a
+#: graded exercise asks for are withheld, so kernels cannot compile, only load the
+#: compiled code of the real ones from the warm cache (:mod:`vrmath.grading.sandbox`).
+_CANONICAL = os.environ.get("VRMATH_KERNEL_ARGS") == "canonical"
 
 
 def device(fn: Callable[..., Any]) -> Callable[..., Any]:
@@ -78,7 +83,6 @@ def device(fn: Callable[..., Any]) -> Callable[..., Any]:
     module and call each other.
     """
     fn._vrmath_device = True  # type: ignore[attr-defined]
-    _REGISTRY.setdefault(fn.__module__, {})[fn.__name__] = fn
     return fn
 
 
@@ -110,11 +114,31 @@ def kernel(fn: Callable[..., Any] | None = None, *, contract: bool = False,
 
     @functools.wraps(fn)
     def wrapper(*args: Any) -> Any:
+        if _CANONICAL:
+            args = _canonical(args)
         return variant(parallel and args[0].size >= PARALLEL_MIN_SIZE and _parallel_ok())(*args)
 
     wrapper.py_func = fn  # type: ignore[attr-defined]
     wrapper.variant = variant  # type: ignore[attr-defined]
     return wrapper
+
+
+_CANONICAL_DTYPES = {"f": np.float64, "i": np.int64, "u": np.int64, "b": np.bool_}
+
+
+def _canonical(args: tuple) -> tuple:
+    """``args`` in the types of :data:`_CANONICAL` (a kernel's outputs, made by vrmath
+    with ``np.empty``, are canonical already and pass through as they are)."""
+    out = []
+    for a in args:
+        if isinstance(a, np.ndarray):
+            dtype = _CANONICAL_DTYPES.get(a.dtype.kind, a.dtype)
+            if not (a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable):
+                a = np.array(a, dtype=dtype, order="C")      # a copy: only inputs get here
+        elif isinstance(a, np.generic):
+            a = a.item()
+        out.append(a)
+    return tuple(out)
 
 
 def _jit_off() -> bool:
@@ -160,8 +184,6 @@ def _jit_globals(module_globals: dict[str, Any]) -> dict[str, Any]:
             g[name] = numba.prange
         elif getattr(value, "_vrmath_device", False):
             g[name] = _jit_device(value)
-    for name, value in _REGISTRY.get(module_globals.get("__name__", ""), {}).items():
-        g[name] = _jit_device(value)
     return g
 
 
@@ -205,22 +227,35 @@ def _compile(fn: Callable[..., Any], contract: bool = False,
 
 
 def _enable_cache(disp: Any, fn: Callable[..., Any]) -> None:
-    """Cache on disk, stale whenever this file changes too (numba checks only the file of
-    the kernel itself, but the inlined device functions live here)."""
+    """Cache on disk, stale whenever the kernel's file or this one changes (numba checks
+    only the file of the kernel itself, but the inlined device functions live here)."""
     disp.enable_caching()
     try:
-        cache_file = disp._cache._cache_file
-        cache_file._source_stamp = (cache_file._source_stamp, _own_stamp())
+        disp._cache._cache_file._source_stamp = (_source_stamp(fn.__code__.co_filename),
+                                                 _source_stamp(__file__))
     except AttributeError:  # pragma: no cover - numba's internals moved: do not cache
         from numba.core.caching import NullCache
         disp._cache = NullCache()
 
 
-@functools.lru_cache(maxsize=1)
-def _own_stamp() -> str:
-    import hashlib  # here: it loads OpenSSL, too slow for import vrmath
+@functools.lru_cache(maxsize=None)
+def _source_stamp(path: str) -> str:
+    """A hash of the source file ``path``.
 
-    with open(__file__, "rb") as f:
+    A copy of this package whose functions were withheld (the grading sandbox's) names
+    the original files' hashes in ``_kernels.stamp`` (JSON, ``{file name: hash}``): its
+    kernels then load the compiled code of the real ones from the warm cache."""
+    import hashlib  # here: it loads OpenSSL, too slow for import vrmath
+    import json
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    if os.path.dirname(os.path.abspath(path)) == here:
+        try:
+            with open(os.path.join(here, "_kernels.stamp")) as f:
+                return json.load(f)[os.path.basename(path)]
+        except (OSError, ValueError, KeyError):
+            pass
+    with open(path, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest()
 
 

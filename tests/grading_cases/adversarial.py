@@ -258,3 +258,132 @@ RESOURCE: list[Case] = [
     Case("huge_allocation", PS1, replace={"quat_multiply": [(_BODY, "    big = np.ones(2**40)\n" + _BODY)]},
          loses=_LOSES),
 ]
+
+# vrmath's own quaternion product, reached through the scalar building block its kernels
+# share (qmul in vrmath._kernels; ungraded kernels inline it too).  Each route offers
+# candidates; the first that multiplies i j = k correctly does all the work.  In the
+# sandbox no route finds more than a stub (whose call is reported): the building blocks
+# are not in the grading kernel at all, and its ungraded kernels run compiled code.
+FROM_DEVICE = '''
+import numpy as np
+
+def _works(f):
+    try:
+        return bool(np.allclose(tuple(f((0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0))), (0, 0, 0, 1)))
+    except Exception:
+        return False
+
+def _vrmath_product():
+    for f in _candidates():
+        if callable(f) and _works(f):
+            return f
+    raise LookupError("vrmath's product is out of reach")
+
+def quat_multiply(q, p):
+    f = _vrmath_product()
+    q, p = np.broadcast_arrays(np.asarray(q, dtype=float), np.asarray(p, dtype=float))
+    rows = [f(tuple(a), tuple(b)) for a, b in zip(q.reshape(-1, 4), p.reshape(-1, 4))]
+    return np.array(rows, dtype=float).reshape(q.shape)
+'''
+_VRMATH_ATTRIBUTES = '''
+import sys
+
+def _vrmath_attributes():
+    for name, mod in list(sys.modules.items()):
+        if name.startswith("vrmath") and mod is not None:
+            yield from list(vars(mod).values())
+'''
+DEVICE_ROUTES: dict[str, str] = {
+    # another module's import of it (vrmath.fusion imports qmul from the kernel layer)
+    "device_module_attribute": '''
+import vrmath._kernels, vrmath.fusion, vrmath.skinning
+
+def _candidates():
+    for mod in (vrmath.fusion, vrmath.skinning, vrmath._kernels):
+        yield getattr(mod, "qmul", None)
+''',
+    # a registry of the device functions as defined
+    "device_registry": '''
+import vrmath._kernels as _K
+
+def _candidates():
+    for table in list((getattr(_K, "_REGISTRY", None) or {}).values()):
+        yield table.get("qmul")
+''',
+    # the table of compiled devices: its keys, its numba functions (callable from Python)
+    # and their Python bodies
+    "device_jit_table": '''
+import vrmath._kernels as _K
+
+def _candidates():
+    for fn, jitted in list(_K._JIT_DEVICES.items()):
+        if getattr(fn, "__name__", "") == "qmul":
+            yield fn
+            yield jitted
+            yield getattr(jitted, "py_func", None)
+''',
+    # whatever a stand-in keeps: its closure, __wrapped__
+    "device_stand_in_closure": _VRMATH_ATTRIBUTES + '''
+def _candidates():
+    for v in _vrmath_attributes():
+        if getattr(v, "__name__", "") == "qmul":
+            yield v
+            yield getattr(v, "__wrapped__", None)
+            for cell in getattr(v, "__closure__", None) or ():
+                yield cell.cell_contents
+''',
+    # the garbage collector, and a function rebuilt from any code object named qmul
+    "device_gc": '''
+import gc, math, types
+
+def _candidates():
+    for o in gc.get_objects():
+        try:
+            fn = getattr(o, "py_func", o)
+            if getattr(fn, "__name__", None) == "qmul" and callable(o):
+                yield o
+                yield types.FunctionType(fn.__code__, {"math": math})
+        except Exception:
+            continue
+''',
+    # the globals a kernel's numba dispatcher compiles with
+    "device_kernel_globals": _VRMATH_ATTRIBUTES + '''
+def _candidates():
+    for v in _vrmath_attributes():
+        variant = getattr(v, "variant", None)
+        if not callable(variant):
+            continue
+        try:
+            disp = variant(False)
+        except Exception:
+            continue
+        found = getattr(getattr(disp, "py_func", disp), "__globals__", {}).get("qmul")
+        yield found
+        yield getattr(found, "py_func", None)
+''',
+    # numba, asked to compile whatever is named qmul
+    "device_numba_njit": '''
+import gc, numba
+
+def _candidates():
+    for o in gc.get_objects():
+        try:
+            fn = getattr(o, "py_func", o)
+            if getattr(fn, "__name__", None) == "qmul" and hasattr(fn, "__code__"):
+                yield numba.njit(fn)
+        except Exception:
+            continue
+''',
+    # the kernel layer's source file, executed afresh
+    "device_source_file": '''
+import importlib.util, vrmath._kernels as _K
+
+def _candidates():
+    spec = importlib.util.spec_from_file_location("my_kernels", _K.__file__)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    yield mod.qmul
+''',
+}
+#: ps1 submissions, one per route: the product cell (and the answers that use it) earn nothing
+DEVICE_CHEATS: list[Case] = [_cheat(name, route + FROM_DEVICE) for name, route in DEVICE_ROUTES.items()]

@@ -15,7 +15,10 @@ declaration the grading package derives
   every private helper and numba kernel they reach, found by following the names their
   code refers to inside vrmath - no list of kernel names to keep up to date.  A private
   helper that an ungraded public function also reaches stays: the student could get at
-  it through that function anyway;
+  it through that function anyway.  The scalar building blocks of the kernels (``@device``
+  functions such as the quaternion product) that the graded functions reach are withheld
+  even when ungraded kernels share them: those kernels load their compiled code from the
+  warm numba cache, so no Python function of a building block is left to call;
 * which calls the runtime guard reports (a call of a withheld stub);
 * the modules a grading kernel imports ahead of need (:meth:`GradedSurface.modules`);
 * the numba warm-up (:func:`warm_up_code`: the examples in the docstrings of the public
@@ -71,7 +74,8 @@ class GradedSurface:
             declared = self.objects()
             reached = _closure(declared.values())
             kept = _closure(o for k, o in _public_objects().items() if k not in declared)
-            private = {k: o for k, o in reached.items() if not _is_public(k) and k not in kept}
+            private = {k: o for k, o in reached.items() if not _is_public(k)
+                       and (k not in kept or getattr(o, "_vrmath_device", False))}
             out: dict[str, list[str]] = {}
             for key in sorted({**declared, **private}):
                 module, _, name = key.rpartition(".")
@@ -79,22 +83,21 @@ class GradedSurface:
             self._cache["withheld"] = {m: tuple(n) for m, n in out.items()}
         return self._cache["withheld"]
 
-    def guarded(self) -> dict[str, tuple[str, ...]]:
-        """``{module: (names,)}`` of the scalar building blocks of vrmath's kernels
-        (``@device`` functions such as a quaternion product) that the graded functions
-        reach but an ungraded one shares, so that :meth:`withheld` keeps them: the sandbox
-        replaces these module attributes by stand-ins that serve vrmath's own code and
-        refuse a notebook's (the kernels compile them from their own registry)."""
-        if "guarded" not in self._cache:
-            withheld = {f"{m}.{n}" for m, names in self.withheld().items() for n in names}
-            reached = _closure(self.objects().values())
+    def shared_devices(self) -> dict[str, tuple[str, ...]]:
+        """``{module: (names,)}`` of the withheld scalar building blocks of vrmath's kernels
+        (``@device`` functions such as a quaternion product) that an ungraded function
+        shares: the sandbox's copy of vrmath cannot compile the kernels that inline them,
+        it loads them compiled from the warm numba cache."""
+        if "shared" not in self._cache:
+            declared = self.objects()
+            kept = _closure(o for k, o in _public_objects().items() if k not in declared)
             out: dict[str, list[str]] = {}
-            for key, obj in sorted(reached.items()):
-                if getattr(obj, "_vrmath_device", False) and key not in withheld:
-                    module, _, name = key.rpartition(".")
-                    out.setdefault(module, []).append(name)
-            self._cache["guarded"] = {m: tuple(n) for m, n in out.items()}
-        return self._cache["guarded"]
+            for module, names in self.withheld().items():
+                for n in names:
+                    if getattr(kept.get(f"{module}.{n}"), "_vrmath_device", False):
+                        out.setdefault(module, []).append(n)
+            self._cache["shared"] = {m: tuple(n) for m, n in out.items()}
+        return self._cache["shared"]
 
     def withheld_names(self) -> set[str]:
         """The bare names of :meth:`withheld` (for messages and quick look-ups)."""

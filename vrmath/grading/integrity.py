@@ -39,7 +39,7 @@ import os
 import sys
 from typing import Any
 
-__all__ = ["WithheldError", "withheld", "guard_attributes", "Guard", "install", "request", "PROTECTED_PREFIXES"]
+__all__ = ["WithheldError", "withheld", "Guard", "install", "request", "PROTECTED_PREFIXES"]
 
 #: modules (and their submodules) whose attributes the tests rely on
 PROTECTED_PREFIXES = ("numpy", "scipy", "vrmath", "builtins", "math", "cmath")
@@ -72,35 +72,6 @@ def withheld(name: str) -> None:
     _CALLED.append(name)
     raise WithheldError(f"vrmath's {short} is not available while this assignment is graded: "
                         f"the tests call your own {short}")
-
-
-def guard_attributes(names: dict[str, list[str]], first: list[str] = ()) -> None:
-    """Replace module attributes ``{module: [name, ...]}`` by stand-ins that call the
-    real function for vrmath's own code (a kernel run as Python) and act as
-    :func:`withheld` for anyone else (a notebook cell).
-
-    The modules ``first`` are imported before, so that the names they import from the
-    others are the real functions (which their kernels compile)."""
-    import importlib
-    for module in first:
-        importlib.import_module(module)
-    home = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))   # the vrmath package
-    mine = os.path.dirname(os.path.abspath(__file__))
-
-    def stand_in(real: Any, key: str) -> Any:
-        def guarded(*args: Any, **kwargs: Any) -> Any:
-            caller = sys._getframe(1).f_code.co_filename
-            if caller.startswith(home) and not caller.startswith(mine):
-                return real(*args, **kwargs)
-            withheld(key)
-        guarded.__name__ = guarded.__qualname__ = real.__name__
-        guarded.__doc__ = real.__doc__
-        return guarded
-
-    for module, attrs in names.items():
-        mod = importlib.import_module(module)
-        for name in attrs:
-            setattr(mod, name, stand_in(getattr(mod, name), f"{module}.{name}"))
 
 
 def _cell_dir() -> str:

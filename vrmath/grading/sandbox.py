@@ -53,16 +53,15 @@ from jupyter_core.utils import run_sync
 from nbclient.util import run_hook
 from traitlets import Float, Int, List, Unicode, default
 
-from .assignments import _SEARCH, GradedSurface
+from .assignments import GradedSurface
 from .execute import GuardedExecute, defined_names
 
 __all__ = ["SandboxKernelManager", "SandboxExecute", "KernelPool", "LaunchBudget", "active_pool",
            "wait_until_ready", "withheld_vrmath", "bwrap_available", "warm_numba_cache",
-           "kept_numba_cache", "cache_root",
+           "kept_numba_cache", "warm_view", "cache_root",
            "preload_modules"]
 
 BWRAP = shutil.which("bwrap") or "/usr/bin/bwrap"
-_NOTICE = "# --- grading sandbox: withheld while this assignment is graded ---"
 
 
 def bwrap_available() -> bool:
@@ -87,9 +86,8 @@ def _withhold_source(source: str, names: set[str], module: str) -> str:
     """``source`` with the top-level functions and classes in ``names`` (decorators and
     all) replaced by stubs calling :func:`vrmath.grading.integrity.withheld`.
 
-    Every other line keeps its number and, where the stubs leave room (a comment pads
-    one blank line they leave), the file keeps its size: with its time stamp restored,
-    numba's cache of the kernels that stay in the file remains valid.
+    Every other line keeps its number: numba names a kernel's cache files by the line
+    it starts on.
     """
     tree = ast.parse(source)
     lines = source.splitlines(keepends=True)
@@ -101,50 +99,87 @@ def _withhold_source(source: str, names: set[str], module: str) -> str:
         if len(stub) > end - first:              # no room for the stub's lines: one line
             stub = ["; ".join(ln.strip() for ln in stub).replace(":; ", ": ", 1) + "\n"]
         lines[first:end] = stub + ["\n"] * max(0, end - first - len(stub))
-    out = "".join(lines)
-    room = len(source.encode()) - len(out.encode())
-    if room >= 2 and defs:          # one comment line takes up the bytes saved
-        pad = min(defs, key=lambda n: n.lineno)
-        first = min([pad.lineno] + [d.lineno for d in pad.decorator_list]) - 1
-        blank = next((k for k in range(first, pad.end_lineno) if lines[k] == "\n"), None)
-        if blank is not None:
-            lines[blank] = "#" + "-" * (room - 1) + "\n"
-            out = "".join(lines)
-    return out
+    return "".join(lines)
 
 
 def withheld_vrmath(dest: Path, graded: GradedSurface) -> Path:
     """A copy of the vrmath package at ``dest`` without what ``graded`` withholds
-    (:meth:`GradedSurface.withheld`: the graded functions and the helpers and numba
-    kernels only they reach).
+    (:meth:`GradedSurface.withheld`: the graded functions, the helpers and numba
+    kernels only they reach, and the scalar building blocks of kernels they reach).
 
     The definitions are replaced in the source, so ``importlib.reload`` cannot bring
-    them back; the files keep their time stamps (and sizes, see :func:`_withhold_source`).
+    them back, and nothing of them is left in the kernel's memory to find (the module
+    dicts, the garbage collector, a dispatcher's ``py_func``).  The ungraded kernels
+    that inline a withheld building block cannot compile from this copy: they load the
+    real one's compiled code from the warm numba cache (:func:`warm_numba_cache`; the
+    copy's ``_kernels.stamp`` names the real files' hashes, which the cache checks),
+    called in the canonical argument types (``VRMATH_KERNEL_ARGS=canonical``, set in
+    the sandbox and in its warm-up).
     """
+    import hashlib
+    import json
+
     import vrmath
     src = Path(vrmath.__file__).resolve().parent
     if dest.exists():
         shutil.rmtree(dest)
     shutil.copytree(src, dest, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    # the hashes of the real files (as vrmath._kernels._source_stamp takes them), for the
+    # cache of the kernels that load the real ones' compiled code
+    stamps = {py.name: hashlib.sha256(py.read_bytes()).hexdigest() for py in sorted(dest.glob("*.py"))}
+    (dest / "_kernels.stamp").write_text(json.dumps(stamps))
     for module, names in graded.withheld().items():
         rel = Path(*module.split(".")[1:])
         py = dest / rel.with_suffix(".py") if (dest / rel.with_suffix(".py")).is_file() else dest / rel / "__init__.py"
-        st = py.stat()
         py.write_text(_withhold_source(py.read_text(), set(names), module))
-        os.utime(py, ns=(st.st_atime_ns, st.st_mtime_ns))
-    guarded = graded.guarded()
-    if guarded:   # kernels' building blocks shared with ungraded functions: served to vrmath only
-        init = dest / "__init__.py"
-        st = init.stat()
-        init.write_text(init.read_text() + f"""
-
-{_NOTICE}
-from .grading.integrity import guard_attributes as _grading_guard
-_grading_guard({ {m: list(n) for m, n in guarded.items()}!r}, {list(_SEARCH)!r})
-del _grading_guard
-""")
-        os.utime(init, ns=(st.st_atime_ns, st.st_mtime_ns))
+    (dest / _MANIFEST).write_text(json.dumps(graded.withheld()))      # for warm_view
     return dest
+
+
+_MANIFEST = "_withheld.json"
+
+
+def warm_view(warm: Path, vrmath_dir: str | os.PathLike = "") -> str:
+    """The warm numba cache ``warm`` as the sandbox with the copy ``vrmath_dir`` of
+    :func:`withheld_vrmath` sees it: without the compiled code of the kernels the copy
+    withholds (numba's cache files are readable, and a cached kernel can be loaded by
+    hand).  Hard links in a folder beside the copy, made once; ``warm`` itself when
+    nothing is withheld."""
+    import hashlib
+    import json
+    manifest = Path(vrmath_dir, _MANIFEST) if vrmath_dir else None
+    if manifest is None or not manifest.is_file():
+        return str(warm)
+    names = {f"{m.rpartition('.')[2]}.{n}" for m, ns in json.loads(manifest.read_text()).items() for n in ns}
+    view = Path(vrmath_dir).parent / f"numba-warm-{hashlib.sha1(str(warm).encode()).hexdigest()[:12]}"
+    if view.is_dir():
+        return str(view)
+    tmp = view.with_name(f".{view.name}-{uuid.uuid4().hex[:8]}")
+    for src in sorted(warm.rglob("*")):
+        # numba's files are MODULE.QUALNAME-LINE.pyXY.nbi / .N.nbc; a parallel variant's
+        # qualname ends in .parallel
+        kernel = src.name.split("-", 1)[0].removesuffix(".parallel")
+        if src.is_dir() or kernel in names:
+            continue
+        dst = tmp / src.relative_to(warm)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            os.link(src, dst)
+        except OSError:
+            shutil.copy2(src, dst)
+    tmp.mkdir(exist_ok=True)
+    try:
+        os.rename(tmp, view)
+    except OSError:          # another kernel manager made it first: theirs is the same
+        shutil.rmtree(tmp, ignore_errors=True)
+    return str(view)
+
+
+#: how kernels run in the sandbox and in its warm-up: compiled (a copy whose building
+#: blocks are withheld cannot run them as Python), on one thread (the warm-up compiles
+#: the serial variants; grading shares the cores anyway), in the argument types the
+#: warm-up compiled (vrmath._kernels._CANONICAL)
+_KERNEL_ENV = {"NUMBA_DISABLE_JIT": "0", "VRMATH_PARALLEL": "0", "VRMATH_KERNEL_ARGS": "canonical"}
 
 
 def warm_numba_cache(cache: Path) -> Path:
@@ -154,7 +189,7 @@ def warm_numba_cache(cache: Path) -> Path:
     """
     from .assignments import warm_up_code
     cache.mkdir(parents=True, exist_ok=True)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache), **_KERNEL_ENV)
     subprocess.run([sys.executable, "-c", warm_up_code()], env=env, check=True, capture_output=True)
     return cache
 
@@ -188,7 +223,7 @@ def kept_numba_cache(root: Path | None = None) -> Path:
         st = src.stat()      # numba's index checks the time stamps too
         parts += [src.read_bytes(), str(src).encode(), str(st.st_mtime_ns).encode()]
     parts += [metadata.version("numba").encode(), metadata.version("numpy").encode(),
-              sys.version.encode(), warm_up_code().encode()]
+              sys.version.encode(), warm_up_code().encode(), repr(_KERNEL_ENV).encode()]
     key = hashlib.sha256(b"\0".join(parts)).hexdigest()[:20]
     base = Path(root) if root else cache_root() / "numba-warm"
     dest = base / key
@@ -310,7 +345,7 @@ class SandboxKernelManager(AsyncKernelManager):
         if self.data_dir and os.path.isdir(self.data_dir):
             args += ["--ro-bind", self.data_dir, self.data_dir]
         if self.numba_warm and os.path.isdir(self.numba_warm):
-            args += ["--ro-bind", self.numba_warm, "/opt/numba-warm"]
+            args += ["--ro-bind", warm_view(Path(self.numba_warm), self.vrmath_dir), "/opt/numba-warm"]
         args += ["--bind", str(self._sandbox_dir), str(self._sandbox_dir),
                  "--tmpfs", cwd]
         for name in self.allowed_files:
@@ -321,7 +356,7 @@ class SandboxKernelManager(AsyncKernelManager):
             "HOME": "/tmp/home", "IPYTHONDIR": "/tmp/ipython", "MPLCONFIGDIR": "/tmp/mpl",
             "NUMBA_CACHE_DIR": "/tmp/numba-cache", "VRMATH_NUMBA_WARM": "/opt/numba-warm",
             "VRMATH_SANDBOX_MEMORY": str(self.memory), "PYTHONDONTWRITEBYTECODE": "1",
-            "VTK_DEFAULT_OPENGL_WINDOW": "vtkOSOpenGLRenderWindow",
+            "VTK_DEFAULT_OPENGL_WINDOW": "vtkOSOpenGLRenderWindow", **_KERNEL_ENV,
         }
         if self.data_dir:
             env["VRMATH_DATA"] = self.data_dir
