@@ -1,4 +1,6 @@
-"""Argument checking shared by every public function.
+"""Argument checking shared by every public function: the one place of the rank and
+shape, finiteness, real-scalar, index-range and weights rules (``tests/test_layers.py``
+fails on a copy elsewhere).
 
 Each helper names the argument, says what was expected and what arrived, so that a
 student who passes a list of the wrong length reads one clear sentence instead of a
@@ -20,7 +22,6 @@ UNIT_TOL = 1e-6
 
 #: Largest accepted ``max |R R^T - I|`` (and ``|det R - 1|``) for a rotation matrix.
 ORTHO_TOL = 1e-6
-
 
 #: Largest accepted ``|sum_i w_i - 1|`` for one vertex's skinning weights.
 WEIGHT_SUM_TOL = 1e-6
