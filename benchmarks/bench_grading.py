@@ -1,18 +1,27 @@
-"""Autograding a class: notebooks per second for 50 submissions of ps1_quaternions.
+"""Autograding a class on Dask: notebooks per second, scaling over workers, a class of 100.
 
-Measured in the same run: plain nbgrader autograde (no sandbox, one process, one batch)
-as the peer, and ``vrmath-grade``'s pipeline (audit, sandboxed autograde, penalties; no
-feedback, which the peer does not do either) with 1 and 2 grading processes, each with
-its kernels started ahead of need (the default) and, for comparison, without.
-Submissions are the solution and the mutants of the test catalogue, so the notebooks run
-their real tests.  Prints notebooks/second, the ratio to the peer and the machine's load
-(other work on a 2-core machine shows in every row, the ratio is what compares).
+Measured in the same run, on the same submissions of ps1_quaternions (the solution and
+the mutants of the test catalogue, so the notebooks run their real tests):
 
+* plain nbgrader autograde (no sandbox, one process, one batch): the peer;
+* ``vrmath-grade``'s pipeline (audit, sandboxed autograde, penalties; no feedback, which the
+  peer does not do either) on its default local Dask cluster of 2 processes, and with
+  ``--jobs 1`` (in the grading process itself);
+* scaling: a Dask scheduler with 1, then 2 ``dask worker`` processes, each worker and its
+  sandboxed kernels held to a core of its own (``sched_setaffinity`` before the worker
+  starts; bubblewrap's children inherit it), so one worker cannot use the second core as an
+  unpinned one does.  Efficiency = (rate with 2 workers) / (2 x rate with 1); target at
+  least 0.9 on a quiet machine;
+* a class of ``--class-size`` submissions (default 100) from release to feedback:
+  ``generate_assignment`` into a fresh gradebook, then ``vrmath-grade`` with feedback on
+  the default local cluster.
+
+Prints notebooks/second, the ratio to the peer and the machine's 1-minute load average
+around each row (other work on the 2 cores shows in every row; ratios in one run compare).
 It also times how fast the command answers when it has nothing to grade: ``--help``
-(target: under 1 s) and a missing precondition, here an assignment that is not in the
-gradebook (target: under 2 s), each the best of three runs of the installed command.
+(target: under 1 s) and a missing precondition (target: under 2 s), best of three.
 
-    python benchmarks/bench_grading.py [--quick] [--n 50]
+    python benchmarks/bench_grading.py [--n 50] [--class-size 100] [--quick]
 """
 from __future__ import annotations
 
@@ -20,6 +29,7 @@ import argparse
 import logging
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -27,6 +37,7 @@ import warnings
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+BIN = Path(sys.executable).parent
 sys.path.insert(0, str(REPO / "tests"))
 
 from grading_cases.mutants import MUTANTS, PS1  # noqa: E402
@@ -35,6 +46,8 @@ from grading_cases.submissions import Case  # noqa: E402
 
 from vrmath.grading.cli import grade_assignment  # noqa: E402
 from vrmath.grading.pipeline import nbgrader_api  # noqa: E402
+
+TIMEOUT = 20          # seconds per cell, as nbgrader_config.py says
 
 
 def _class(grading: Path, n: int) -> list[str]:
@@ -49,8 +62,7 @@ def _class(grading: Path, n: int) -> list[str]:
 
 def _answer_times(tmp: Path) -> list[tuple[str, float, float]]:
     """Best-of-three wall times of ``vrmath-grade`` answering without grading."""
-    import subprocess
-    exe = str(Path(sys.executable).parent / "vrmath-grade")
+    exe = str(BIN / "vrmath-grade")
     env = dict(os.environ, VRMATH_GRADING_DIR=str(tmp / "empty-grading"))
     out = []
     for what, argv, target in (("vrmath-grade --help", ["--help"], 1.0),
@@ -65,53 +77,139 @@ def _answer_times(tmp: Path) -> list[tuple[str, float, float]]:
     return out
 
 
+class PinnedWorkers:
+    """``dask worker`` processes of ``address``, worker ``k`` (its nanny, the worker and
+    the sandboxes it starts) held to core ``cores[k]``."""
+
+    def __init__(self, address: str, cores: list[int], log: Path) -> None:
+        self.procs = []
+        for k, core in enumerate(cores):
+            self.procs.append(subprocess.Popen(
+                [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                 "--no-dashboard", "--name", f"core{core}"],
+                preexec_fn=lambda core=core: os.sched_setaffinity(0, {core}),
+                stdout=subprocess.DEVNULL, stderr=open(log / f"worker-core{core}.log", "w")))
+
+    def close(self) -> None:
+        for p in self.procs:
+            p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def _scaling(students: list[str], cfg, tmp: Path, grading: Path) -> list[tuple[int, float, float]]:
+    """(workers, seconds, load) with 1 and 2 pinned workers on one scheduler."""
+    from distributed import Client, LocalCluster
+    cores = sorted(os.sched_getaffinity(0))[:2]
+    out = []
+    with LocalCluster(n_workers=0, dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster, set_as_default=False) as client:
+        for k in (1, 2):
+            workers = PinnedWorkers(cluster.scheduler_address, cores[:k], tmp)
+            try:
+                client.wait_for_workers(k, timeout=300)
+                shutil.rmtree(grading / "autograded", ignore_errors=True)
+                t = time.perf_counter()
+                res = grade_assignment(PS1, root=REPO, students=students, overrides=cfg, progress=False,
+                                       feedback=False, timeout=TIMEOUT, scheduler=cluster.scheduler_address)
+                out.append((k, time.perf_counter() - t, os.getloadavg()[0]))
+                _check(res)
+            finally:
+                workers.close()
+                deadline = time.monotonic() + 60
+                while client.nthreads() and time.monotonic() < deadline:
+                    time.sleep(0.2)
+    return out
+
+
+def _check(res) -> None:
+    bad = [(r.student, r.error[-300:]) for r in res if r.status != "graded"]
+    assert not bad, bad
+    sol = [r for r in res if r.student == "student000"][0]
+    assert sol.score == sol.max_score > 0, sol.cells
+
+
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--quick", action="store_true", help="3 submissions: a smoke run")
-    ap.add_argument("--n", type=int, default=50)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--n", type=int, default=50, help="submissions for the rates and the scaling (default 50)")
+    ap.add_argument("--class-size", type=int, default=100,
+                    help="submissions of the release-to-feedback class (default 100)")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: --n 4 --class-size 6")
     a = ap.parse_args()
-    n = 3 if a.quick else a.n
+    n, size = (4, 6) if a.quick else (a.n, a.class_size)
     warnings.filterwarnings("ignore")
-    load = [os.getloadavg()[0]]
+    loads = []
+    rows = []
     with tempfile.TemporaryDirectory(prefix="bench-grading-") as tmp:
-        answers = _answer_times(Path(tmp))
-        grading = Path(tmp) / "grading"
+        tmp = Path(tmp)
+        answers = _answer_times(tmp)
+        grading = tmp / "grading"
         grading.mkdir()
         generate(grading, PS1)
         students = _class(grading, n)
         cfg = overrides(grading)
-        rows = []
 
         api = nbgrader_api(REPO, cfg)
         api.log.setLevel(logging.ERROR)
+        loads.append(os.getloadavg()[0])
         t = time.perf_counter()
         out = api.autograde(PS1, "*", force=True, create=True)   # one nbgrader batch
         plain = time.perf_counter() - t
         assert out["success"], out.get("error")
-        rows.append(("nbgrader autograde, one batch (peer)", plain))
-        load.append(os.getloadavg()[0])
+        rows.append(("nbgrader autograde, one batch (peer)", plain, os.getloadavg()[0]))
 
-        variants = [(1, 1), (2, 1), (1, 0), (2, 0)] if not a.quick else [(1, 1), (2, 1)]
-        for jobs, prestart in variants:
+        for jobs, name in ((2, "vrmath-grade, sandbox, local Dask cluster of 2 processes (default)"),
+                           (1, "vrmath-grade, sandbox, --jobs 1 (in the grading process)")):
             shutil.rmtree(grading / "autograded", ignore_errors=True)
             t = time.perf_counter()
             res = grade_assignment(PS1, root=REPO, students=students, overrides=cfg, progress=False,
-                                   feedback=False, jobs=jobs, prestart=prestart)
-            ahead = "kernels started ahead" if prestart else "kernel started per notebook"
-            rows.append((f"vrmath-grade, sandbox, {jobs} process(es), {ahead}", time.perf_counter() - t))
-            load.append(os.getloadavg()[0])
-            bad = [r.student for r in res if r.status != "graded"]
-            assert not bad, bad
-            sol = [r for r in res if r.student == "student000"][0]
-            assert sol.score == sol.max_score, sol.cells
+                                   feedback=False, timeout=TIMEOUT, jobs=jobs)
+            rows.append((name, time.perf_counter() - t, os.getloadavg()[0]))
+            _check(res)
+
+        scaling = _scaling(students, cfg, tmp, grading) if len(os.sched_getaffinity(0)) >= 2 else []
+        for k, sec, load in scaling:
+            rows.append((f"vrmath-grade, sandbox, {k} pinned dask worker(s), one core each", sec, load))
+
+        # a class from release to feedback
+        big = tmp / "class"
+        big.mkdir()
+        ccfg = overrides(big)
+        t = time.perf_counter()
+        out = nbgrader_api(REPO, ccfg).generate_assignment(PS1, force=True)
+        release = time.perf_counter() - t
+        assert out["success"], out.get("error")
+        names = _class(big, size)
+        t = time.perf_counter()
+        res = grade_assignment(PS1, root=REPO, students=names, overrides=ccfg, progress=False,
+                               feedback=True, timeout=TIMEOUT, jobs=2)
+        graded = time.perf_counter() - t
+        class_load = os.getloadavg()[0]
+        _check(res)
+        feedback = len(list((big / "feedback").rglob("*.html")))
+        assert feedback == size, feedback
+
     print(f"{n} submissions of {PS1}")
-    print(f"{'pipeline':64s} {'seconds':>8s} {'nb/s':>6s} {'vs peer':>8s}")
-    for name, sec in rows:
-        print(f"{name:64s} {sec:8.1f} {n / sec:6.2f} {plain / sec:8.2f}")
+    print(f"{'pipeline':70s} {'seconds':>8s} {'nb/s':>6s} {'vs peer':>8s} {'load':>5s}")
+    for name, sec, load in rows:
+        print(f"{name:70s} {sec:8.1f} {n / sec:6.2f} {plain / sec:8.2f} {load:5.1f}")
+    if len(scaling) == 2:
+        (_, one, _), (_, two, _) = scaling
+        print(f"scaling efficiency, 2 pinned workers vs 1: {one / (2 * two):.2f} of linear "
+              f"(target at least 0.9 on a quiet machine)")
+    else:
+        print("scaling not measured: fewer than 2 cores available to this process")
+    print(f"a class of {size}, release to feedback: {release + graded:.0f} s "
+          f"(release {release:.0f} s, grading and feedback {graded:.0f} s, {size / graded:.2f} nb/s; "
+          f"local cluster of 2 processes; load {class_load:.1f})")
     for what, sec, target in answers:
-        print(f"{what:64s} {sec:8.2f} s (target under {target:g} s)")
-    print(f"1-minute load average of the machine (2 cores) during the runs: "
-          f"{min(load):.2f} to {max(load):.2f}")
+        print(f"{what:70s} {sec:8.2f} s (target under {target:g} s)")
+    allload = loads + [r[2] for r in rows] + [class_load]
+    print(f"1-minute load average of the machine ({os.cpu_count()} cores) during the runs: "
+          f"{min(allload):.2f} to {max(allload):.2f}")
     return 0
 
 

@@ -31,14 +31,11 @@ state belong to that process; ``--nworkers N`` for more).
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
 import shutil
 import sys
-import tempfile
-import traceback
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from datetime import timedelta
@@ -276,6 +273,8 @@ def make_course(api: Any, gb: Any, assignment: str, course_config: Any, override
                 sandbox: bool, timeout: int | None, penalties: bool, prestart: int) -> Course:
     """The :class:`Course` of ``assignment`` from the client's nbgrader ``api`` and class
     gradebook ``gb`` (SystemExit if the gradebook does not know the assignment)."""
+    import hashlib      # (OpenSSL: not loaded by `vrmath-grade --help`)
+
     from nbgrader.api import MissingEntry
     cd = api.coursedir
     try:
@@ -310,6 +309,7 @@ class WorkerCourse:
     """
 
     def __init__(self, course: Course) -> None:
+        import tempfile
         import warnings
 
         from nbgrader.apps import NbGraderAPI
@@ -387,6 +387,8 @@ class WorkerCourse:
               more: bool = True) -> Graded:
         """Autograde one submission here; ``more``: this process is likely to grade another
         submission after it (so the pool starts a kernel for it meanwhile)."""
+        import traceback
+
         from nbgrader.api import MissingEntry
 
         from .pipeline import gradebook
@@ -501,6 +503,7 @@ def grade_submission(course: Course, student: str, files: dict[str, bytes],
     """The task of one submission: autograde ``files`` (the student's hand-in) in this
     process's copy of ``course`` (made on its first task).  Never raises: a failure is a
     :class:`Graded` with status "failed" and the traceback."""
+    import traceback
     worker = _this_worker()
     name = worker.address if worker is not None else f"pid {os.getpid()}"
     try:
