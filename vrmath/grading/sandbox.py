@@ -150,8 +150,10 @@ def warm_view(warm: Path, vrmath_dir: str | os.PathLike = "") -> str:
     manifest = Path(vrmath_dir, _MANIFEST) if vrmath_dir else None
     if manifest is None or not manifest.is_file():
         return str(warm)
-    names = {f"{m.rpartition('.')[2]}.{n}" for m, ns in json.loads(manifest.read_text()).items() for n in ns}
-    view = Path(vrmath_dir).parent / f"numba-warm-{hashlib.sha1(str(warm).encode()).hexdigest()[:12]}"
+    text = manifest.read_text()
+    names = {f"{m.rpartition('.')[2]}.{n}" for m, ns in json.loads(text).items() for n in ns}
+    key = hashlib.sha1(f"{warm}\0{text}".encode()).hexdigest()[:12]
+    view = Path(vrmath_dir).parent / f"numba-warm-{key}"
     if view.is_dir():
         return str(view)
     tmp = view.with_name(f".{view.name}-{uuid.uuid4().hex[:8]}")
