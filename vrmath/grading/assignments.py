@@ -88,7 +88,7 @@ class GradedSurface:
         (``@device`` functions such as a quaternion product) that an ungraded function
         shares: the sandbox's copy of vrmath cannot compile the kernels that inline them,
         it loads them compiled from the warm numba cache."""
-        if "shared" not in self._cache:
+        if "shared_devices" not in self._cache:
             declared = self.objects()
             kept = _closure(o for k, o in _public_objects().items() if k not in declared)
             out: dict[str, list[str]] = {}
@@ -96,8 +96,8 @@ class GradedSurface:
                 for n in names:
                     if getattr(kept.get(f"{module}.{n}"), "_vrmath_device", False):
                         out.setdefault(module, []).append(n)
-            self._cache["shared"] = {m: tuple(n) for m, n in out.items()}
-        return self._cache["shared"]
+            self._cache["shared_devices"] = {m: tuple(n) for m, n in out.items()}
+        return self._cache["shared_devices"]
 
     def withheld_names(self) -> set[str]:
         """The bare names of :meth:`withheld` (for messages and quick look-ups)."""
