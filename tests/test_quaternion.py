@@ -408,6 +408,8 @@ def test_kernel_compiled_serial_parallel_and_python_agree(case):
     # the compiled loops are the Python on the page, and a chunk boundary changes nothing
     _, kern, args, outs = case
     results = []
+    # compiled for real, both: a Python stand-in would differ in the last bit (no FMA)
+    assert kern.py_func not in (kern.variant(False), kern.variant(True))
     for run in (kern.variant(False), kern.variant(True), kern.py_func):
         a = [x.copy() if i in outs else x for i, x in enumerate(args)]
         assert run(*a) == 0
@@ -478,6 +480,29 @@ def test_numba_disable_jit_runs_every_kernel_as_python():
             assert r.returncode == 0, r.stderr
             outs.append(np.load(f))
     assert_allclose(outs[0], outs[1], rtol=1e-12, atol=1e-12)
+
+
+def test_a_kernel_first_called_with_the_jit_off_compiles_once_it_is_on(monkeypatch):
+    # a test or profiler that sets NUMBA_DISABLE_JIT=1 for a while (test_grading_audit
+    # does) must not leave the process running Python kernels after it is unset
+    from vrmath import _kernels as Kn
+
+    def twice(x, out):  # pragma: no cover - compiled
+        for i in range(x.shape[0]):
+            out[i] = 2.0 * x[i]
+        return 0
+
+    k = Kn.kernel(twice)
+    monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")
+    assert k.variant(False) is twice
+    monkeypatch.delenv("NUMBA_DISABLE_JIT")
+    if Kn._jit_off():  # pragma: no cover - numba imported with it set: Python for good
+        pytest.skip("numba was imported with NUMBA_DISABLE_JIT=1")
+    run = k.variant(False)
+    assert run is not twice and hasattr(run, "signatures")
+    out = np.empty(3)
+    assert run(np.arange(3.0), out) == 0
+    assert out.tolist() == [0.0, 2.0, 4.0]
 
 
 def test_parallel_is_optional(monkeypatch):

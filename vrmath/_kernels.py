@@ -109,7 +109,11 @@ def kernel(fn: Callable[..., Any] | None = None, *, contract: bool = False,
         """The compiled serial (``False``) or parallel (``True``) kernel."""
         f = compiled.get(par)
         if f is None:
-            f = compiled[par] = _compile(fn, contract, par and parallel)
+            f = _compile(fn, contract, par and parallel)
+            # only compiled code is kept: a process that turns the JIT off for a while (a
+            # profiler, a test) compiles when it is back on instead of running Python for good
+            if f is not fn:
+                compiled[par] = f
         return f
 
     @functools.wraps(fn)
