@@ -43,13 +43,10 @@ _SESSION_START = __import__("time").time()
 
 
 def pytest_terminal_summary(terminalreporter):
-    """Show the browser test's slider-to-pixels figures (xdist workers' prints are lost)."""
-    import json
-    out = REPO / "build" / "browser-latency.json"
-    if not out.is_file() or out.stat().st_mtime < _SESSION_START:
-        return
-    terminalreporter.section("slider-to-pixels latency in headless Chromium (ms)")
-    for name, d in json.loads(out.read_text()).items():
-        terminalreporter.write_line(
-            f"{name}: median {d['median_ms']:.0f}, max {d['max_ms']:.0f} over "
-            f"{len(d.get('samples_ms', []))} key presses (load average {d.get('load_average', '?')})")
+    """Show what the tests measured in this run (xdist workers' prints are lost)."""
+    from measured import since
+    lines = since(_SESSION_START)
+    if lines:
+        terminalreporter.section("measured in this run")
+        for line in lines:
+            terminalreporter.write_line(line)

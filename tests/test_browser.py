@@ -4,8 +4,8 @@ Starts ``jupyter lab`` from the project's venv on loopback (random free port, a 
 opens lectures in Chromium driven by playwright (Debian's ``/usr/bin/chromium``; no
 browser is ever downloaded), runs all cells, moves scene sliders with the keyboard and
 judges the scene's element screenshots by pixel statistics before and after.  It prints
-the slider-to-pixels latency (key press to the new frame decoded in the page) and writes
-it to ``build/browser-latency.json``.
+the slider-to-pixels latency (key press to the new frame decoded in the page), which the
+run's terminal summary shows (:mod:`measured`).
 
 It also proves that the environment's ``overrides.json`` is in effect: the server
 reports ``commsOverSubshells = "disabled"``, and slider callbacks run on the kernel's
@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from measured import record
 
 from vrmath.viz import frame_stats
 
@@ -245,21 +246,13 @@ def move_slider(page, scene: int, label: str, presses: int = PRESSES) -> tuple[l
 
 def report(name: str, latencies: list[float], kernel_ms: list[float] | None = None) -> None:
     med, worst = statistics.median(latencies), max(latencies)
-    line = (f"slider-to-pixels latency, {name}: median {med:.0f} ms, max {worst:.0f} ms "
-            f"over {len(latencies)} key presses")
+    line = (f"slider-to-pixels latency in headless Chromium, {name}: median {med:.0f} ms, "
+            f"max {worst:.0f} ms over {len(latencies)} key presses")
     if kernel_ms:
         line += (f"; in the kernel (apply, render, encode) median {statistics.median(kernel_ms):.0f} ms, "
                  f"max {max(kernel_ms):.0f} ms")
-    line += f"; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     print(line)
-    out = REPO / "build" / "browser-latency.json"
-    out.parent.mkdir(exist_ok=True)
-    data = json.loads(out.read_text()) if out.is_file() else {}
-    data[name] = {"median_ms": round(med, 1), "max_ms": round(worst, 1),
-                  "samples_ms": [round(x, 1) for x in latencies],
-                  "kernel_ms": [round(x, 1) for x in kernel_ms or []],
-                  "load_average": round(os.getloadavg()[0], 2)}
-    out.write_text(json.dumps(data, indent=1))
+    record(f"browser-{name}", line)
 
 
 def ask_kernel(page, code: str) -> str:

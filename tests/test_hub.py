@@ -33,6 +33,7 @@ import nbformat
 import psutil
 import pytest
 import requests
+from measured import record
 from test_release import type_answers
 
 REPO = Path(__file__).resolve().parents[1]
@@ -338,10 +339,12 @@ def test_class_logs_in_at_once(hub):
                 "formgrader" if "singleuser" in cmd and child.uids().real == os.getuid() else None)
         if kind:
             parts[kind] = parts.get(kind, 0) + child.memory_info().rss
-    print(f"\nhub: {len(ts)} students logged in at once; login to JupyterLab median "
-          f"{ts[len(ts) // 2]:.1f} s, p95 {p95:.1f} s (target < 30 s), load "
-          f"{os.getloadavg()[0]:.1f}; an idle student server holds {sum(rss) / len(rss):.0f} MiB; "
-          + ", ".join(f"{k} {v / 2**20:.0f} MiB" for k, v in parts.items()))
+    line = (f"hub: {len(ts)} students logged in at once; login to JupyterLab median "
+            f"{ts[len(ts) // 2]:.1f} s, p95 {p95:.1f} s (target < 30 s); an idle student server "
+            f"holds {sum(rss) / len(rss):.0f} MiB; "
+            + ", ".join(f"{k} {v / 2**20:.0f} MiB" for k, v in parts.items()))
+    print("\n" + line)
+    record("hub-logins", line)
     assert len(ts) == len(STUDENTS)
 
 
