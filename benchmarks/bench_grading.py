@@ -86,7 +86,7 @@ class PinnedWorkers:
         for k, core in enumerate(cores):
             self.procs.append(subprocess.Popen(
                 [str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
-                 "--no-dashboard", "--name", f"core{core}"],
+                 "--no-dashboard", "--name", f"core{core}", "--preload", "vrmath.grading.dask_preload"],
                 preexec_fn=lambda core=core: os.sched_setaffinity(0, {core}),
                 stdout=subprocess.DEVNULL, stderr=open(log / f"worker-core{core}.log", "w")))
 

@@ -163,7 +163,8 @@ class Cluster:
         self.address = json.loads(file.read_text())["address"]
         self.nannies = [subprocess.Popen(
             [str(BIN / "dask"), "worker", self.address, "--nthreads", "1", "--nworkers", "1",
-             "--no-dashboard", "--name", f"w{k}", "--death-timeout", "120"], env=self.env,
+             "--no-dashboard", "--name", f"w{k}", "--death-timeout", "120",
+             "--preload", "vrmath.grading.dask_preload"], env=self.env,
             stdout=subprocess.DEVNULL, stderr=open(base / f"worker{k}.log", "w"), cwd=base)
             for k in (1, 2)]
         self.procs += self.nannies
@@ -326,3 +327,33 @@ def test_a_worker_killed_mid_class_loses_no_submission(local, remote, cluster, c
     per_student = len(local[1]["solution"]["cells"])
     assert len(rows["grade"]) == len(CLASS) * per_student
     assert len({r[:3] for r in rows["grade"]}) == len(rows["grade"])           # no cell twice
+
+
+def test_a_workers_gradebook_is_the_one_nbgrader_makes(tmp_path, monkeypatch):
+    """A worker creates its gradebook with the class gradebook's schema version instead
+    of nbgrader asking `alembic heads` in a subprocess (pipeline.new_gradebook): the
+    tables, their SQL and the recorded version must be those of nbgrader's own new
+    database, and nbgrader must open it as an existing one."""
+    import sqlite3
+
+    from nbgrader.api import Gradebook
+
+    from vrmath.grading.pipeline import new_gradebook, schema_version
+
+    def layout(path):
+        with sqlite3.connect(path) as db:
+            return (sorted(db.execute("SELECT type, name, sql FROM sqlite_master")),
+                    db.execute("SELECT version_num FROM alembic_version").fetchall())
+
+    monkeypatch.setenv("PATH", f"{BIN}{os.pathsep}{os.environ.get('PATH', '')}")   # alembic
+    stock, ours = tmp_path / "stock.db", tmp_path / "ours.db"
+    with Gradebook(f"sqlite:///{stock}") as gb:          # nbgrader's way (runs alembic)
+        version = schema_version(gb)
+    assert version and version == layout(stock)[1][0][0]
+    new_gradebook(f"sqlite:///{ours}", version)
+    assert layout(ours) == layout(stock)
+    new_gradebook(f"sqlite:///{ours}", "another")       # an existing database is left alone
+    assert layout(ours) == layout(stock)
+    with Gradebook(f"sqlite:///{ours}") as gb:           # opened as it is, and usable
+        gb.add_student("s1")
+        assert [s.id for s in gb.students] == ["s1"] and schema_version(gb) == version

@@ -81,10 +81,11 @@ class Result:
         return line[:117] + "..." if len(line) > 120 else line
 
 
-def _preconditions(root: Path, overrides: Any, assignment: str, students: Sequence[str] | None) -> None:
-    """Stop at once (SystemExit saying what to do) if there is no release of
-    ``assignment``, it is not in the gradebook, or nobody submitted it: checked with the
-    course's layout (:func:`vrmath.grading.course_paths`) before nbgrader is imported."""
+def _preconditions(root: Path, overrides: Any, assignment: str, students: Sequence[str] | None) -> set[str]:
+    """The students who submitted ``assignment``; stop at once (SystemExit saying what to
+    do) if there is no release of it, it is not in the gradebook, or nobody submitted it:
+    checked with the course's layout (:func:`vrmath.grading.course_paths`) before nbgrader
+    is imported."""
     import sqlite3
 
     from . import course_paths
@@ -113,6 +114,7 @@ def _preconditions(root: Path, overrides: Any, assignment: str, students: Sequen
         who = "" if not students else f" by {', '.join(students)}"
         raise SystemExit(f"no submissions of {assignment}{who} in {base}: nothing to grade "
                          f"(collect them first, e.g. `nbgrader collect {assignment}`)")
+    return present
 
 
 def _submissions(api: Any, assignment: str) -> list[str]:
@@ -195,10 +197,27 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
     -------
     list of Result
     """
-    from .pipeline import course_root, load_config
+    from .pipeline import course_root
     root = Path(root) if root else course_root()
-    _preconditions(root, overrides, assignment, students)
+    present = _preconditions(root, overrides, assignment, students)
     scheduler = scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
+    with ExitStack() as early:
+        cluster = None
+        n = len(students) if students else len(present)
+        if not scheduler and jobs > 1 and n > 1:
+            from .dask_grading import LocalClusterAhead
+            cluster = early.enter_context(LocalClusterAhead(min(jobs, n)))
+        return _grade(assignment, root, students, sandbox, timeout, feedback, progress, overrides,
+                      penalties, jobs, prestart, scheduler, cluster)
+
+
+def _grade(assignment: str, root: Path, students: Sequence[str] | None, sandbox: bool,
+           timeout: int | None, feedback: bool | Sequence[str], progress: bool,
+           overrides: Config | None, penalties: bool, jobs: int, prestart: int,
+           scheduler: str | None, cluster: Any) -> list[Result]:
+    """:func:`grade_assignment` once its preconditions hold; ``cluster``: the local
+    cluster starting meanwhile (:class:`~vrmath.grading.dask_grading.LocalClusterAhead`), or None."""
+    from .pipeline import load_config
     course_config = load_config(root)
 
     import warnings
@@ -241,8 +260,12 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
                 kept_numba_cache()
             except OSError:     # no writable cache folder: each worker compiles for itself
                 pass
-        if scheduler or (jobs > 1 and len(names) > 1):
-            client, workers = stack.enter_context(dg.dask_client(scheduler, min(jobs, len(names))))
+        if cluster is not None or scheduler:
+            if cluster is not None:
+                client, workers = cluster()
+                stack.callback(cluster.close)       # before the feedback, as a cluster of its own
+            else:
+                client, workers = stack.enter_context(dg.dask_client(scheduler, jobs))
             course_key = client.submit(dg._identity, course, key=f"vrmath-course-{course.key}-"
                                        f"{os.urandom(4).hex()}", pure=False)
         else:

@@ -27,7 +27,9 @@ scheduler, in the grading process itself.  Everywhere the same code grades:
 Dask's workers are daemonic processes, which may not start a process pool; the sandboxed
 kernels are plain subprocesses (bubblewrap), which they may.  Start ``dask worker`` with
 ``--nthreads 1`` (one grading task at a time per process: the kernel pool and nbgrader's
-state belong to that process; ``--nworkers N`` for more).
+state belong to that process; ``--nworkers N`` for more) and ``--preload
+vrmath.grading.dask_preload`` (nbgrader imported as the worker starts, not on its first
+task; the local cluster does it itself).
 """
 from __future__ import annotations
 
@@ -49,7 +51,7 @@ if TYPE_CHECKING:
 
 __all__ = ["Course", "Graded", "WorkerCourse", "make_course", "export_assignment", "import_assignment",
            "grade_submission", "store", "forget", "submission_files", "fingerprint", "cleanup_plugin",
-           "old_extension", "dask_client", "forget_everywhere", "sandbox_config", "guarded_config"]
+           "old_extension", "dask_client", "LocalClusterAhead", "forget_everywhere", "sandbox_config", "guarded_config"]
 
 
 def fingerprint() -> str:
@@ -249,6 +251,7 @@ class Course:
     penalties: bool = True
     prestart: int = 1
     code: str = ""              #: :func:`fingerprint` of the client
+    schema: str = ""            #: the class gradebook's schema version (alembic revision)
     key: str = ""               #: identifies this course on the workers
 
     @property
@@ -285,11 +288,12 @@ def make_course(api: Any, gb: Any, assignment: str, course_config: Any, override
     release = _folder_files(Path(cd.format_path(cd.release_directory, ".", assignment)), cd.ignore)
     source = _folder_files(Path(cd.format_path(cd.source_directory, ".", assignment)), cd.ignore,
                            notebooks=False)
+    from .pipeline import schema_version
     course = Course(assignment, cd.course_id, course_config, overrides, release, source, rows,
                     sandbox=sandbox, timeout=timeout, penalties=penalties, prestart=prestart,
-                    code=fingerprint())
+                    code=fingerprint(), schema=schema_version(gb))
     h = hashlib.sha256()
-    for part in (json.dumps([assignment, sandbox, timeout, penalties, prestart, course.code]),
+    for part in (json.dumps([assignment, sandbox, timeout, penalties, prestart, course.code, course.schema]),
                  repr(sorted(release.items())), repr(sorted(source.items())),
                  json.dumps(rows, default=str, sort_keys=True), repr(course_config), repr(overrides)):
         h.update(part.encode() if isinstance(part, str) else part)
@@ -317,7 +321,7 @@ class WorkerCourse:
         from sqlalchemy.exc import SAWarning
         from traitlets.config import Config
 
-        from .pipeline import gradebook, nbgrader_speedups
+        from .pipeline import gradebook, new_gradebook, nbgrader_speedups
         if course.code and course.code != fingerprint():
             raise RuntimeError(f"this worker runs {fingerprint()}, the grading client {course.code}: "
                                "install the same versions on every grading machine")
@@ -365,6 +369,8 @@ class WorkerCourse:
             self.api = NbGraderAPI(coursedir=CourseDirectory(config=cfg), config=cfg)
             self.api.log.setLevel(logging.WARNING)
             self.run = run
+            if course.schema:   # the class gradebook's version: nbgrader need not ask alembic
+                new_gradebook(cd.db_url, course.schema)
             with gradebook(self.api) as gb:
                 import_assignment(gb, course.gradebook)
             _speedups_for_this_process(nbgrader_speedups)
@@ -630,7 +636,7 @@ def dask_client(scheduler: str | None, jobs: int, wait: float = 600.0) -> Iterat
         else:
             cluster = stack.enter_context(LocalCluster(
                 n_workers=max(1, jobs), threads_per_worker=1, processes=True, dashboard_address=None,
-                silence_logs=logging.ERROR))
+                silence_logs=logging.ERROR, preload=["vrmath.grading.dask_preload"]))
             client = stack.enter_context(Client(cluster, set_as_default=False))
             where = f"a local Dask cluster, scheduler {cluster.scheduler_address}"
         threads = client.nthreads()
@@ -641,6 +647,47 @@ def dask_client(scheduler: str | None, jobs: int, wait: float = 600.0) -> Iterat
         client.register_plugin(cleanup_plugin(), name="vrmath-grading-cleanup")
         print(f"vrmath-grade: grading on {where} ({len(threads)} worker(s))", file=sys.stderr, flush=True)
         yield client, max(1, len(threads))
+
+
+class LocalClusterAhead:
+    """:func:`dask_client` of a local cluster of ``jobs`` processes, started in a thread
+    at once; calling the object waits until it is up and returns ``(client, workers)``.
+
+    The cluster starts, and its workers import nbgrader (:mod:`.dask_preload`), while the
+    caller imports nbgrader itself and reads the course: a class's first grades come about
+    3 s sooner on 2 cores.  :meth:`close` (or leaving ``with``) shuts it down."""
+
+    def __init__(self, jobs: int) -> None:
+        import threading
+        self._stack = ExitStack()
+        self._up: tuple[Any, int] | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._start, args=(jobs,), name="vrmath-local-cluster",
+                                        daemon=True)
+        self._thread.start()
+
+    def _start(self, jobs: int) -> None:
+        try:
+            self._up = self._stack.enter_context(dask_client(None, jobs))
+        except BaseException as e:  # raised in the caller's thread, by __call__
+            self._error = e
+
+    def __call__(self) -> tuple[Any, int]:
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        assert self._up is not None
+        return self._up
+
+    def close(self) -> None:
+        self._thread.join()
+        self._stack.close()
+
+    def __enter__(self) -> LocalClusterAhead:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
 
 
 def forget_everywhere(client: Any, key: str, timeout: float = 60.0) -> None:

@@ -13,7 +13,8 @@ from typing import Any
 from traitlets.config import Config
 from traitlets.config.loader import PyFileConfigLoader
 
-__all__ = ["course_root", "load_config", "nbgrader_api", "gradebook", "scores", "nbgrader_speedups"]
+__all__ = ["course_root", "load_config", "nbgrader_api", "gradebook", "scores", "nbgrader_speedups",
+           "schema_version", "new_gradebook"]
 
 
 def course_root(start: str | os.PathLike[str] | None = None) -> Path:
@@ -55,6 +56,43 @@ def gradebook(api: Any) -> Any:
     """The course's gradebook (use as a context manager)."""
     from nbgrader.api import Gradebook
     return Gradebook(api.coursedir.db_url, api.coursedir.course_id)
+
+
+def schema_version(gb: Any) -> str:
+    """The gradebook schema's version (the alembic revision nbgrader recorded in ``gb``),
+    or ``""`` if it has none."""
+    from sqlalchemy import text
+    from sqlalchemy.exc import SQLAlchemyError
+    try:
+        row = gb.db.execute(text("SELECT version_num FROM alembic_version")).first()
+    except SQLAlchemyError:
+        gb.db.rollback()
+        return ""
+    return str(row[0]) if row else ""
+
+
+def new_gradebook(db_url: str, version: str) -> None:
+    """Create the empty gradebook ``db_url`` as nbgrader's ``Gradebook`` does for a new
+    database (its tables, and the ``alembic_version`` row), with the schema ``version``
+    given.  nbgrader itself asks ``alembic heads`` in a subprocess for that version: 3 s
+    of every grading worker's start.  A database that has tables is left alone.
+
+    nbgrader internals, in this one place: ``nbgrader.api.Base`` (its tables) and the
+    version table that ``Gradebook.__init__`` writes; ``tests/test_grading_dask.py``
+    checks that the result is the database nbgrader makes.
+    """
+    from nbgrader.api import Base
+    from sqlalchemy import create_engine, inspect, text
+    engine = create_engine(db_url, future=True)
+    try:
+        if inspect(engine).get_table_names():
+            return
+        Base.metadata.create_all(bind=engine)
+        with engine.begin() as conn:
+            conn.execute(text("CREATE TABLE alembic_version (version_num VARCHAR(32) NOT NULL);"))
+            conn.execute(text("INSERT INTO alembic_version (version_num) VALUES (:v);"), {"v": version})
+    finally:
+        engine.dispose()
 
 
 def scores(api: Any, assignment: str) -> dict[str, dict[str, float]]:
