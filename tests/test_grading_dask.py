@@ -357,3 +357,27 @@ def test_a_workers_gradebook_is_the_one_nbgrader_makes(tmp_path, monkeypatch):
     with Gradebook(f"sqlite:///{ours}") as gb:           # opened as it is, and usable
         gb.add_student("s1")
         assert [s.id for s in gb.students] == ["s1"] and schema_version(gb) == version
+
+
+def test_deferred_iri_grammar_gives_jsonschema_the_same_verdicts():
+    """pipeline.defer_iri_grammar: nbgrader imported without building rfc3987_syntax's
+    grammar (1.7 s of each grading process's start), and jsonschema's 'iri' checks, which
+    then load it, answer as they do without the stand-in."""
+    code = (
+        "import sys\n"
+        "if sys.argv[1] == 'defer':\n"
+        "    from vrmath.grading.pipeline import defer_iri_grammar; defer_iri_grammar()\n"
+        "import nbgrader.apps\n"
+        "deferred = 'lark' not in sys.modules\n"
+        "from jsonschema import FormatChecker\n"
+        "fc = FormatChecker()\n"
+        "iris = ['http://example.org/\\u00fcber?x=1#f', '::not an iri', 'mailto:a@b.c', 'a b', '']\n"
+        "print(deferred, [fc.conforms(s, f) for s in iris for f in ('iri', 'iri-reference')])\n")
+    out = {}
+    for mode in ("defer", "plain"):
+        r = subprocess.run([sys.executable, "-c", code, mode], capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr[-2000:]
+        out[mode] = r.stdout.strip()
+    assert out["defer"].startswith("True ") and out["plain"].startswith("False ")
+    assert out["defer"].split(" ", 1)[1] == out["plain"].split(" ", 1)[1]
+    assert "True" in out["plain"].split(" ", 1)[1] and "False" in out["plain"].split(" ", 1)[1]

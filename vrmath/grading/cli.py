@@ -217,7 +217,8 @@ def _grade(assignment: str, root: Path, students: Sequence[str] | None, sandbox:
            scheduler: str | None, cluster: Any) -> list[Result]:
     """:func:`grade_assignment` once its preconditions hold; ``cluster``: the local
     cluster starting meanwhile (:class:`~vrmath.grading.dask_grading.LocalClusterAhead`), or None."""
-    from .pipeline import load_config
+    from .pipeline import defer_iri_grammar, load_config
+    defer_iri_grammar()                 # before nbgrader is imported: 1.7 s less
     course_config = load_config(root)
 
     import warnings

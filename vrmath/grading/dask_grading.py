@@ -316,6 +316,8 @@ class WorkerCourse:
         import tempfile
         import warnings
 
+        from .pipeline import defer_iri_grammar
+        defer_iri_grammar()             # before nbgrader is imported (a worker without the preload)
         from nbgrader.apps import NbGraderAPI
         from nbgrader.coursedir import CourseDirectory
         from sqlalchemy.exc import SAWarning

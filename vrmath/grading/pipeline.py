@@ -14,7 +14,7 @@ from traitlets.config import Config
 from traitlets.config.loader import PyFileConfigLoader
 
 __all__ = ["course_root", "load_config", "nbgrader_api", "gradebook", "scores", "nbgrader_speedups",
-           "schema_version", "new_gradebook"]
+           "schema_version", "new_gradebook", "defer_iri_grammar"]
 
 
 def course_root(start: str | os.PathLike[str] | None = None) -> Path:
@@ -40,6 +40,7 @@ def load_config(root: Path, overrides: Config | None = None) -> Config:
 
 def nbgrader_api(root: Path, overrides: Config | None = None) -> Any:
     """An ``nbgrader.apps.NbGraderAPI`` for the course at ``root``."""
+    defer_iri_grammar()
     from nbgrader.apps import NbGraderAPI
     from nbgrader.coursedir import CourseDirectory
     import sys
@@ -141,6 +142,47 @@ class _SchemaCheckedOnce:
         error = best_match(validator.iter_errors(instance))
         if error is not None:
             raise error
+
+
+def defer_iri_grammar() -> None:
+    """Defer ``rfc3987_syntax`` until jsonschema first checks an ``iri`` format.
+
+    jsonschema imports ``rfc3987_syntax`` (when installed, as jupyter-events' extra has it)
+    for those checks, and that module builds a Lark grammar as it is imported: 1.7 s of
+    CPU in every process that imports nbformat or nbgrader (jsonschema issue 1428), though
+    nbgrader never checks that format.  A stand-in module imports the real one on its
+    first use; the verdicts are the same.  Does nothing once jsonschema is imported, or
+    where ``rfc3987_syntax`` is not installed.
+    """
+    import importlib
+    import importlib.util
+    import sys
+    import types
+    name = "rfc3987_syntax"
+    if "jsonschema" in sys.modules or name in sys.modules or importlib.util.find_spec(name) is None:
+        return
+    stand_in = types.ModuleType(name, "Stands in for rfc3987_syntax until it is used "
+                                      "(vrmath.grading.pipeline.defer_iri_grammar).")
+    real: list[Any] = []
+
+    def load() -> Any:
+        if not real:
+            if sys.modules.get(name) is stand_in:
+                del sys.modules[name]
+            real.append(importlib.import_module(name))
+        return real[0]
+
+    def is_valid_syntax(*args: Any, **kwargs: Any) -> Any:
+        return load().is_valid_syntax(*args, **kwargs)
+
+    def other(attr: str) -> Any:   # anything else (PEP 562); not the import system's
+        if attr.startswith("__"):  # questions such as __path__, which the real module
+            raise AttributeError(attr)  # would not answer either
+        return getattr(load(), attr)
+
+    stand_in.is_valid_syntax = is_valid_syntax               # what jsonschema imports
+    stand_in.__getattr__ = other
+    sys.modules[name] = stand_in
 
 
 def nbgrader_speedups() -> Any:
