@@ -5,8 +5,9 @@ the mutants of the test catalogue, so the notebooks run their real tests):
 
 * plain nbgrader autograde (no sandbox, one process, one batch): the peer;
 * ``vrmath-grade``'s pipeline (audit, sandboxed autograde, penalties; no feedback, which the
-  peer does not do either) on its default local Dask cluster of 2 processes, and with
-  ``--jobs 1`` (in the grading process itself);
+  peer does not do either) with its default ``--jobs 2`` (the grading process and a local
+  Dask cluster of one worker, which joins once it is up), and with ``--jobs 1`` (the
+  grading process alone);
 * scaling: a Dask scheduler with 1, then 2 ``dask worker`` processes, each worker and its
   sandboxed kernels held to a core of its own (``sched_setaffinity`` before the worker
   starts; bubblewrap's children inherit it), so one worker cannot use the second core as an
@@ -14,7 +15,7 @@ the mutants of the test catalogue, so the notebooks run their real tests):
   least 0.9 on a quiet machine;
 * a class of ``--class-size`` submissions (default 100) from release to feedback:
   ``generate_assignment`` into a fresh gradebook, then ``vrmath-grade`` with feedback on
-  the default local cluster.
+  the default ``--jobs 2``.
 
 Prints notebooks/second, the ratio to the peer and the machine's 1-minute load average
 around each row (other work on the 2 cores shows in every row; ratios in one run compare).
@@ -161,7 +162,7 @@ def main() -> int:
         assert out["success"], out.get("error")
         rows.append(("nbgrader autograde, one batch (peer)", plain, os.getloadavg()[0]))
 
-        for jobs, name in ((2, "vrmath-grade, sandbox, local Dask cluster of 2 processes (default)"),
+        for jobs, name in ((2, "vrmath-grade, sandbox, --jobs 2: + local Dask worker (default)"),
                            (1, "vrmath-grade, sandbox, --jobs 1 (in the grading process)")):
             shutil.rmtree(grading / "autograded", ignore_errors=True)
             t = time.perf_counter()
@@ -204,7 +205,7 @@ def main() -> int:
         print("scaling not measured: fewer than 2 cores available to this process")
     print(f"a class of {size}, release to feedback: {release + graded:.0f} s "
           f"(release {release:.0f} s, grading and feedback {graded:.0f} s, {size / graded:.2f} nb/s; "
-          f"local cluster of 2 processes; load {class_load:.1f})")
+          f"--jobs 2; load {class_load:.1f})")
     for what, sec, target in answers:
         print(f"{what:70s} {sec:8.2f} s (target under {target:g} s)")
     allload = loads + [r[2] for r in rows] + [class_load]

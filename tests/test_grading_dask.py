@@ -237,6 +237,41 @@ def test_local_cluster_grades_the_class(local):
     assert "TamperingDetected" in (grading / "feedback" / "cheat" / PS1 / f"{PS1}.html").read_text()
 
 
+def test_the_grading_process_shares_the_class_with_its_local_cluster(local):
+    """With a local cluster, the command's own process grades too (from the start, while
+    the cluster's workers come up) and hands submissions to the workers once they are:
+    here the cluster is up from the start, so both take a share; each submission is graded
+    once, with the scores the whole run gave."""
+    from vrmath.grading import cli
+    from vrmath.grading import dask_grading as dg
+    from vrmath.grading.pipeline import gradebook, load_config, nbgrader_api
+
+    grading, results = local
+    cfg = overrides(grading)
+    api = nbgrader_api(REPO, cfg)
+    with gradebook(api) as gb:
+        course = dg.make_course(api, gb, PS1, load_config(REPO), cfg, sandbox=True, timeout=TIMEOUT,
+                                penalties=True, prestart=1)
+    todo = [(st, dg.submission_files(api, PS1, st), None, True) for st in CLASS]
+    with dg.LocalClusterAhead(1) as cluster:
+        cluster()                                            # up before the first submission
+        here = dg.WorkerCourse(course)
+        try:
+            graded = list(cli._shared(todo, here, cluster, course))
+        finally:
+            here.close()
+        dg.forget_everywhere(cluster()[0], course.key)
+    assert sorted(g.student for g in graded) == sorted(CLASS)
+    assert all(g.status == "graded" for g in graded), [g.error for g in graded]
+    where = {g.student: g.worker for g in graded}
+    assert any(w.startswith("pid ") for w in where.values()), where
+    assert any(w.startswith("tcp://") for w in where.values()), where
+    for g in graded:
+        cells = {name: v["auto_score"] for nb in g.rows["notebooks"].values()
+                 for name, v in nb["grades"].items() if v["auto_score"] is not None}
+        assert cells == {k: v for k, v in results[g.student]["cells"].items() if k in cells}, g.student
+
+
 def test_command_line_workers_give_the_local_scores(local, remote, cluster):
     grading, out, results = remote
     assert out.returncode == 0, out.stdout + out.stderr[-3000:]

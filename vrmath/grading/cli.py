@@ -6,9 +6,10 @@ For every submission in ``$VRMATH_GRADING_DIR/submitted/*/ASSIGNMENT``:
    cells, stray files, code for review; none of it changes a score);
 2. the student's previous grades are removed from the gradebook (a failed run must
    never leave an older score standing), then ``nbgrader autograde`` runs as one Dask
-   task per submission (:mod:`vrmath.grading.dask_grading`): on a ``LocalCluster`` of
-   ``--jobs`` processes, on the ``dask worker`` processes of ``--scheduler`` (other
-   machines, SLURM), or in this process with ``--jobs 1``.  Each task grades in its
+   task per submission (:mod:`vrmath.grading.dask_grading`): in this process and on a
+   ``LocalCluster`` of ``--jobs`` - 1 processes (which joins once it is up; ``--jobs 1``:
+   this process alone), or on the ``dask worker`` processes of ``--scheduler`` (other
+   machines, SLURM).  Each task grades in its
    worker's own copy of the release with a gradebook of its own, in the bubblewrap
    sandbox (:mod:`vrmath.grading.sandbox`), each notebook in a kernel of its own that was
    started while the notebook before it was graded (``--prestart``), with the runtime
@@ -182,8 +183,10 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
         Score 0 the test cells the runtime audit found tampered with (default True;
         False only reports, to test the sandbox's defences alone).
     jobs : int
-        Without a scheduler: the worker processes of a Dask ``LocalCluster`` (one thread
-        each); 2 suits a 2-core machine; 1 grades in this process, without Dask.
+        Without a scheduler: the grading processes, this one and ``jobs - 1`` workers of
+        a Dask ``LocalCluster`` (one thread each), which take their share from the moment
+        the cluster is up (:func:`_shared`); 2 suits a 2-core machine; 1 grades in this
+        process alone, without Dask.
     prestart : int
         Sandboxed kernels each grading process keeps starting ahead of need
         (:class:`vrmath.grading.sandbox.KernelPool`; each grades one notebook and is
@@ -205,8 +208,9 @@ def grade_assignment(assignment: str, *, root: Path | None = None, students: Seq
         cluster = None
         n = len(students) if students else len(present)
         if not scheduler and jobs > 1 and n > 1:
+            # this process is one of the `jobs` graders; the other ones are the cluster's
             from .dask_grading import LocalClusterAhead
-            cluster = early.enter_context(LocalClusterAhead(min(jobs, n)))
+            cluster = early.enter_context(LocalClusterAhead(min(jobs, n) - 1))
         return _grade(assignment, root, students, sandbox, timeout, feedback, progress, overrides,
                       penalties, jobs, prestart, scheduler, cluster)
 
@@ -261,21 +265,18 @@ def _grade(assignment: str, root: Path, students: Sequence[str] | None, sandbox:
                 kept_numba_cache()
             except OSError:     # no writable cache folder: each worker compiles for itself
                 pass
-        if cluster is not None or scheduler:
-            if cluster is not None:
-                client, workers = cluster()
-                stack.callback(cluster.close)       # before the feedback, as a cluster of its own
-            else:
-                client, workers = stack.enter_context(dg.dask_client(scheduler, jobs))
-            course_key = client.submit(dg._identity, course, key=f"vrmath-course-{course.key}-"
-                                       f"{os.urandom(4).hex()}", pure=False)
+        if scheduler:
+            client, workers = stack.enter_context(dg.dask_client(scheduler, jobs))
+            course_key = _send_course(client, course)
         else:
-            # in this process: kernels boot while the submissions are audited, and later
-            # each while the notebook before it is graded
+            # in this process too: kernels boot while the submissions are audited, and
+            # later each while the notebook before it is graded
             here = dg.WorkerCourse(course)
             stack.callback(here.close)
             here.warm()
             workers = 1
+            if cluster is not None:
+                stack.callback(cluster.close)       # before the feedback, as a cluster of its own
         todo = []
         with gradebook(api) as gb:
             for i, res in enumerate(results.values()):
@@ -293,13 +294,13 @@ def _grade(assignment: str, root: Path, students: Sequence[str] | None, sandbox:
                         old.parent.rmdir()
                 args = (res.student, dg.submission_files(api, assignment, res.student), extension,
                         i < len(names) - workers)
-                if client is not None:    # graded while the next ones are audited
+                if client is not None:    # on the scheduler's workers while the next ones are audited
                     todo.append(client.submit(dg.grade_submission, course_key, *args, pure=False,
                                               key=f"vrmath-grade-{res.student}-{os.urandom(4).hex()}"))
                 else:
                     todo.append(args)
         with gradebook(api) as gb:
-            for graded in _graded(todo, here, client):
+            for graded in _graded(todo, here, client, cluster, course):
                 res = results[graded.student]
                 dg.store(gb, api, assignment, graded)
                 res.status, res.error = graded.status, graded.error
@@ -307,6 +308,8 @@ def _grade(assignment: str, root: Path, students: Sequence[str] | None, sandbox:
                 bar.update()
         if client is not None:
             dg.forget_everywhere(client, course.key)
+        elif cluster is not None and cluster.up() and cluster.usable():
+            dg.forget_everywhere(cluster()[0], course.key)
     bar.close()
     with gradebook(api) as gb:
         for res in results.values():
@@ -320,19 +323,69 @@ def _grade(assignment: str, root: Path, students: Sequence[str] | None, sandbox:
     return out
 
 
-def _graded(todo: list[Any], here: Any, client: Any) -> Any:
-    """The :class:`~vrmath.grading.dask_grading.Graded` of every task, as each is done."""
+def _send_course(client: Any, course: Any) -> Any:
+    """The course as a task of its own: sent once, kept by the scheduler for every grading task."""
     from . import dask_grading as dg
-    if client is None:
+    return client.submit(dg._identity, course, key=f"vrmath-course-{course.key}-{os.urandom(4).hex()}",
+                         pure=False)
+
+
+def _graded(todo: list[Any], here: Any, client: Any, cluster: Any = None, course: Any = None) -> Any:
+    """The :class:`~vrmath.grading.dask_grading.Graded` of every task, as each is done.
+
+    ``todo``: futures on the scheduler's workers (``client``), or the arguments of
+    ``here.grade`` (this process's course), which shares them with the local ``cluster``'s
+    workers once it is up (:func:`_shared`)."""
+    if client is not None:
+        yield from _as_done(todo)
+    elif cluster is None:
         for args in todo:
             yield here.grade(*args)
-        return
+    else:
+        yield from _shared(todo, here, cluster, course)
+
+
+def _as_done(futures: list[Any]) -> Any:
     from distributed import as_completed
-    for fut in as_completed(todo, loop=client.loop):
+
+    from . import dask_grading as dg
+    if not futures:
+        return
+    for fut in as_completed(futures, loop=futures[0].client.loop):
         try:
             yield fut.result()
         except Exception as e:   # its workers kept dying (Dask gave up on it): that student fails
             yield dg.Graded(_student_of(fut), error=f"the grading task was lost: {e!r}")
+
+
+def _shared(todo: list[Any], here: Any, cluster: Any, course: Any) -> Any:
+    """Grade ``todo`` here, one submission at a time, and on the local cluster's workers
+    from the moment it is up: each worker holds at most one task running and one waiting,
+    so this process keeps its share.  This process starts at once (its kernel booted while
+    it audited); the cluster's workers join a few seconds later."""
+    from collections import deque
+
+    from . import dask_grading as dg
+    queue = deque(todo)
+    running: list[Any] = []
+    client = course_key = None
+    workers = 0
+    while queue:
+        if client is None and cluster.up() and cluster.usable():
+            client, workers = cluster()
+            course_key = _send_course(client, course)
+        while client is not None and queue and len(running) < 2 * workers:
+            student, files, extension, _ = queue.pop()     # the cluster takes from the end
+            running.append(client.submit(dg.grade_submission, course_key, student, files, extension,
+                                         bool(queue), pure=False,
+                                         key=f"vrmath-grade-{student}-{os.urandom(4).hex()}"))
+        if queue:
+            student, files, extension, _ = queue.popleft()
+            yield here.grade(student, files, extension, bool(queue))
+        done = [f for f in running if f.done()]
+        running = [f for f in running if all(f is not d for d in done)]
+        yield from _as_done(done)
+    yield from _as_done(running)
 
 
 def _student_of(fut: Any) -> str:
@@ -407,11 +460,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--no-feedback", action="store_true", help="skip generate_feedback")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
-                   help="worker processes of the local Dask cluster (default: 2, or 1 on a 1-core "
-                        "machine; 1 grades in this process, without Dask)")
+                   help="grading processes: this one and a local Dask cluster of JOBS - 1 "
+                        "workers (default: 2, or 1 on a 1-core machine; 1: this process alone, "
+                        "without Dask)")
     p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                    help="grade on the `dask worker` processes of this Dask scheduler (default: "
-                        "$DASK_SCHEDULER_ADDRESS; else a local cluster of --jobs processes)")
+                        "$DASK_SCHEDULER_ADDRESS; else this process and a local cluster)")
     p.add_argument("--prestart", type=int, default=1,
                    help="sandboxed kernels each grading process starts ahead of need (default 1; "
                         "0: each kernel starts when its notebook comes up)")

@@ -1,10 +1,11 @@
 """Grading a class on Dask: one task per submission; the class gradebook is the client's alone.
 
 ``vrmath-grade`` (:func:`vrmath.grading.cli.grade_assignment`) audits every submission and
-sends it to :func:`grade_submission`, on a Dask ``LocalCluster`` of ``--jobs`` processes,
-on the ``dask worker`` processes of a scheduler named with ``--scheduler`` (other
-machines, a SLURM allocation through dask-jobqueue), or, with ``--jobs 1`` and no
-scheduler, in the grading process itself.  Everywhere the same code grades:
+sends it to :func:`grade_submission`: without a scheduler to the grading process itself
+and, once it is up, a Dask ``LocalCluster`` of ``--jobs`` - 1 processes (none with
+``--jobs 1``), or to the ``dask worker`` processes of a scheduler named with
+``--scheduler`` (other machines, a SLURM allocation through dask-jobqueue).  Everywhere
+the same code grades:
 
 * the client makes one :class:`Course` per run: the release of the assignment and the
   source's other files (as bytes: a worker shares no folder with the client), the
@@ -406,7 +407,7 @@ class WorkerCourse:
         findings = self.run / "findings" / student
         for d in (submitted, autograded, findings):
             shutil.rmtree(d, ignore_errors=True)
-        out = Graded(student)
+        out = Graded(student, worker=f"pid {os.getpid()}")
         try:
             _write_files(submitted, files)
             with gradebook(self.api) as gb:
@@ -664,6 +665,7 @@ class LocalClusterAhead:
         self._stack = ExitStack()
         self._up: tuple[Any, int] | None = None
         self._error: BaseException | None = None
+        self._told = False
         self._thread = threading.Thread(target=self._start, args=(jobs,), name="vrmath-local-cluster",
                                         daemon=True)
         self._thread.start()
@@ -673,6 +675,21 @@ class LocalClusterAhead:
             self._up = self._stack.enter_context(dask_client(None, jobs))
         except BaseException as e:  # raised in the caller's thread, by __call__
             self._error = e
+
+    def up(self) -> bool:
+        """Whether the start is over (the cluster is up, or failed to start)."""
+        return not self._thread.is_alive()
+
+    def usable(self) -> bool:
+        """Up and working; a cluster that failed to start says why, once, on stderr (the
+        grading process then grades alone)."""
+        if not self.up():
+            return False
+        if self._error is not None and not self._told:
+            self._told = True
+            print(f"vrmath-grade: the local Dask cluster did not start ({self._error!r}); "
+                  f"grading in this process alone", file=sys.stderr, flush=True)
+        return self._error is None
 
     def __call__(self) -> tuple[Any, int]:
         self._thread.join()
