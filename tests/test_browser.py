@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from measured import record
+from processes import stop
 
 from vrmath.viz import frame_stats
 
@@ -97,11 +98,7 @@ def lab(tmp_path_factory):
             pytest.fail("JupyterLab did not start:\n" + (tmp / "lab.log").read_text()[-3000:])
         yield {"base": base, "token": token, "tmp": tmp}
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        stop(proc, timeout=15)
         log.close()
 
 

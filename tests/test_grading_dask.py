@@ -39,6 +39,7 @@ from grading_cases import adversarial as adv  # noqa: E402
 from grading_cases.mutants import MUTANTS, PS1  # noqa: E402
 from grading_cases.pipeline import TIMEOUT, generate, grade, overrides, submit  # noqa: E402
 from grading_cases.submissions import REPO, Case  # noqa: E402
+from processes import stop  # noqa: E402
 
 # one scheduler and PostgreSQL server for the file, on one xdist worker (--dist loadgroup)
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("dask")]
@@ -178,15 +179,7 @@ class Cluster:
                 if "multiprocessing" in " ".join(c.cmdline()) or "spawn" in " ".join(c.cmdline())]
 
     def close(self) -> None:
-        for p in reversed(self.procs):
-            if p.poll() is None:
-                p.send_signal(signal.SIGTERM)
-        for p in self.procs:
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop(*self.procs)
 
 
 @pytest.fixture(scope="module")
@@ -416,3 +409,21 @@ def test_deferred_iri_grammar_gives_jsonschema_the_same_verdicts():
     assert out["defer"].startswith("True ") and out["plain"].startswith("False ")
     assert out["defer"].split(" ", 1)[1] == out["plain"].split(" ", 1)[1]
     assert "True" in out["plain"].split(" ", 1)[1] and "False" in out["plain"].split(" ", 1)[1]
+
+
+def test_what_a_killed_worker_left_is_swept(tmp_path):
+    """A worker killed mid-class leaves its course folder (and its gradebook in /dev/shm);
+    the next grading process removes such folders of processes that are gone, and only those."""
+    from vrmath.grading.dask_grading import sweep_leftovers
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    left = tmp_path / f"vrmath-grade-{dead.pid}-k1ll3d"
+    (left / "course").mkdir(parents=True)
+    (left / "course" / "gradebook.db").write_bytes(b"x")
+    alive = tmp_path / f"vrmath-grade-{os.getpid()}-alive"
+    other = tmp_path / f"not-vrmath-{dead.pid}-x"
+    for d in (alive, other):
+        d.mkdir()
+    assert sweep_leftovers(tmp_path) == [left]
+    assert not left.exists() and alive.is_dir() and other.is_dir()

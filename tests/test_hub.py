@@ -34,6 +34,7 @@ import psutil
 import pytest
 import requests
 from measured import record
+from processes import stop
 from test_release import type_answers
 
 REPO = Path(__file__).resolve().parents[1]
@@ -286,11 +287,7 @@ def running_hub():
             time.sleep(0.25)
         yield h
     finally:
-        os.killpg(proc.pid, 15)        # the hub stops the servers and services it started
-        try:
-            proc.wait(30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, 9)
+        stop(proc, group=True)         # the hub stops the servers and services it started
         log.close()
         # anything a student's UID left running (a server the hub could not stop) goes too
         for p in psutil.process_iter(["uids"]):

@@ -50,7 +50,8 @@ from .audit import Finding
 if TYPE_CHECKING:
     from traitlets.config import Config
 
-__all__ = ["Course", "Graded", "WorkerCourse", "make_course", "export_assignment", "import_assignment",
+__all__ = ["Course", "Graded", "WorkerCourse", "make_course", "sweep_leftovers",
+           "export_assignment", "import_assignment",
            "grade_submission", "store", "forget", "submission_files", "fingerprint", "cleanup_plugin",
            "old_extension", "dask_client", "LocalClusterAhead", "forget_everywhere", "sandbox_config", "guarded_config"]
 
@@ -333,7 +334,9 @@ class WorkerCourse:
         self.key = course.key
         self.assignment = course.assignment
         self.pool: Any = None
+        self.shm: Path | None = None        # the gradebook's folder in memory, if any
         # named by the process, so that what a killed worker left is recognisable
+        sweep_leftovers()
         self.dir = Path(tempfile.mkdtemp(prefix=f"vrmath-grade-{os.getpid()}-"))
         try:
             root = self.dir / "course"
@@ -347,7 +350,7 @@ class WorkerCourse:
             cd.course_id = course.course_id
             for step in ("source", "release", "submitted", "autograded", "feedback", "solution"):
                 setattr(cd, f"{step}_directory", str(root / step))
-            cd.db_url = "sqlite:///" + str(root / "gradebook.db")
+            cd.db_url = "sqlite:///" + str(_memory_folder(self) / "gradebook.db")
             cfg.merge(paths)
             coursedir = CourseDirectory(config=cfg)
             release = Path(coursedir.format_path(coursedir.release_directory, ".", self.assignment))
@@ -448,6 +451,48 @@ class WorkerCourse:
                 pool.close()
         finally:
             shutil.rmtree(self.dir, ignore_errors=True)
+            if self.shm is not None:
+                shutil.rmtree(self.shm, ignore_errors=True)
+
+
+def sweep_leftovers(*folders: Path) -> list[Path]:
+    """Remove what killed grading processes left in ``folders`` (default: the temporary
+    folder and ``/dev/shm``): the ``vrmath-grade-PID-*`` folders of this user whose
+    process is gone (a worker killed mid-class cannot clean up after itself).  Returns
+    what was removed.  (Workers in containers of their own that share these folders
+    would not see each other's processes: give each its own temporary folder.)"""
+    import re
+    import tempfile
+    gone = []
+    for base in folders or (Path(tempfile.gettempdir()), Path("/dev/shm")):
+        try:
+            entries = list(base.iterdir())
+        except OSError:
+            continue
+        for d in entries:
+            m = re.fullmatch(r"vrmath-grade-(\d+)-\w+", d.name)
+            try:
+                if not m or not d.is_dir() or d.is_symlink() or d.stat().st_uid != os.getuid():
+                    continue
+                os.kill(int(m[1]), 0)      # still running (or a process that took its number)
+            except ProcessLookupError:
+                shutil.rmtree(d, ignore_errors=True)
+                gone.append(d)
+            except OSError:
+                continue
+    return gone
+
+
+def _memory_folder(course: WorkerCourse) -> Path:
+    """A folder for the course's throw-away gradebook in memory (``/dev/shm``) where there
+    is one: every submission's rows are committed there and read back, and on disk each
+    commit waits for the disk (some 70 ms a notebook here) for rows nobody keeps."""
+    import tempfile
+    shm = Path("/dev/shm")
+    if shm.is_dir() and os.access(shm, os.W_OK):
+        course.shm = Path(tempfile.mkdtemp(prefix=f"vrmath-grade-{os.getpid()}-", dir=shm))
+        return course.shm
+    return course.dir / "course"
 
 
 def _kernel_pool(config: Any, release: Path, size: int, budget: Any) -> Any:
