@@ -313,12 +313,16 @@ def test_postgres_gradebook_holds_the_same_rows(local, remote, postgres):
     assert sqlite_rows == pg_rows
 
 
-def _killer(cluster: Cluster, killed: list, stop: threading.Event) -> None:
-    """SIGKILL the first worker seen grading (a sandbox, bwrap, running below it)."""
+def _killer(cluster: Cluster, killed: list, held: list, stop: threading.Event) -> None:
+    """SIGKILL the first worker seen grading (a sandbox, bwrap, running below it); ``held``:
+    the submissions in its copy of the course at that moment (the next grading process
+    on this machine sweeps the copy away, see sweep_leftovers)."""
     while not stop.is_set():
         for w in cluster.workers():
             try:
                 if any(c.name() == "bwrap" for c in w.children(recursive=True)):
+                    folders = list(Path(tempfile.gettempdir()).glob(f"vrmath-grade-{w.pid}-*"))
+                    held += sorted({p.name for d in folders for p in (d / "course" / "submitted").glob("*")})
                     w.send_signal(signal.SIGKILL)
                     killed.append(w.pid)
                     return
@@ -332,8 +336,9 @@ def test_a_worker_killed_mid_class_loses_no_submission(local, remote, cluster, c
     grading.mkdir()
     _class(grading)
     killed: list[int] = []
+    held: list[str] = []
     stop = threading.Event()
-    t = threading.Thread(target=_killer, args=(cluster, killed, stop), daemon=True)
+    t = threading.Thread(target=_killer, args=(cluster, killed, held, stop), daemon=True)
     t.start()
     try:
         results = grade(grading, PS1, list(CLASS), scheduler=cluster.address, feedback=False)
@@ -341,12 +346,7 @@ def test_a_worker_killed_mid_class_loses_no_submission(local, remote, cluster, c
         stop.set()
         t.join()
     assert killed, "no worker was seen grading"
-    # what the killed worker was grading: its copy of the course is left in /tmp
-    left = list(Path(tempfile.gettempdir()).glob(f"vrmath-grade-{killed[0]}-*"))
-    held = sorted({p.name for d in left for p in (d / "course" / "submitted").glob("*")})
-    for d in left:
-        shutil.rmtree(d, ignore_errors=True)
-    assert held and set(held) <= set(CLASS), (left, held)
+    assert held and set(held) <= set(CLASS), held     # what the killed worker was grading
     for student in CLASS:       # every submission graded, as on the local cluster
         assert results[student]["status"] == "graded", results[student]["error"]
         assert results[student]["cells"] == local[1][student]["cells"], student

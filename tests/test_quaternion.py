@@ -492,12 +492,14 @@ def test_a_kernel_first_called_with_the_jit_off_compiles_once_it_is_on(monkeypat
             out[i] = 2.0 * x[i]
         return 0
 
+    import numba
+
     k = Kn.kernel(twice)
     monkeypatch.setenv("NUMBA_DISABLE_JIT", "1")
     assert k.variant(False) is twice
+    numba.core.config.reload_config()    # as numba does whenever it compiles something
+    assert numba.config.DISABLE_JIT
     monkeypatch.delenv("NUMBA_DISABLE_JIT")
-    if Kn._jit_off():  # pragma: no cover - numba imported with it set: Python for good
-        pytest.skip("numba was imported with NUMBA_DISABLE_JIT=1")
     run = k.variant(False)
     assert run is not twice and hasattr(run, "signatures")
     out = np.empty(3)

@@ -146,15 +146,20 @@ def _canonical(args: tuple) -> tuple:
 
 
 def _jit_off() -> bool:
-    """Whether kernels run as Python: ``NUMBA_DISABLE_JIT=1`` now, or numba absent, or
-    numba imported while it was set (numba reads it once, at import, and its ``njit``
-    then returns the plain function)."""
+    """Whether kernels run as Python: ``NUMBA_DISABLE_JIT=1`` now, or numba absent.
+
+    numba copies the variable into ``numba.config`` at import and again whenever it
+    compiles anything; a process that set it for a while (a profiler, a test) can be left
+    with ``numba.config.DISABLE_JIT`` still on and ``njit`` returning plain functions.  The
+    environment is the truth: numba's copy is brought back in line with it first."""
     if os.environ.get("NUMBA_DISABLE_JIT") == "1":
         return True
     try:
         import numba
     except ImportError:  # pragma: no cover - numba is a dependency
         return True
+    if numba.config.DISABLE_JIT:
+        numba.core.config.reload_config()
     return bool(numba.config.DISABLE_JIT)
 
 
