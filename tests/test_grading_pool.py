@@ -158,10 +158,12 @@ def test_files_come_from_files_dir(tmp_path):
 # ---------------------------------------------------------------------------------------
 # real sandboxed kernels
 # ---------------------------------------------------------------------------------------
-@pytest.fixture
-def kernel_config(tmp_path) -> Config:
+@pytest.fixture(params=[True, False], ids=["forked", "own-sandbox"])
+def kernel_config(tmp_path, request) -> Config:
+    """Kernels forked from a zygote (vrmath.grading.zygote), or one sandbox each."""
     assert bwrap_available(), "bubblewrap cannot create a sandbox here"
     c = Config()
+    c.SandboxKernelManager.fork = request.param
     c.SandboxKernelManager.run_dir = str(tmp_path / "run")
     c.SandboxKernelManager.preload = ["numpy", "vrmath", "no_such_module_anywhere"]
     c.SandboxExecute.timeout = 30
@@ -203,12 +205,15 @@ print('pid', os.getpid(), 'boot', open('/proc/self/stat').read().split()[21])
 
 def test_each_notebook_gets_a_fresh_kernel_that_is_killed_after(kernel_config, tmp_path):
     with KernelPool(kernel_config, cwd="/home/student/pooltest", size=1) as pool:
-        kms = []
+        kms, pids = [], []
         real_discard = pool.discard
 
         def discard(km, kc):
             kms.append(km)
+            pids.append(_kernel_process(km))
             real_discard(km, kc)
+            time.sleep(0.2)
+            assert not _alive(pids[-1:])       # the kernel process itself is gone
             assert not km.has_kernel          # killed at once, not kept for later
 
         pool.discard = discard
@@ -223,6 +228,7 @@ def test_each_notebook_gets_a_fresh_kernel_that_is_killed_after(kernel_config, t
     assert not any((tmp_path / "run").iterdir())      # every sandbox folder removed
     time.sleep(0.5)
     assert not _processes_using(tmp_path / "run")     # and every kernel process gone
+    assert len(pids) == 2 and not _alive(pids)
 
 
 def _processes_using(path: Path) -> list[str]:
@@ -238,18 +244,59 @@ def _processes_using(path: Path) -> list[str]:
     return found
 
 
+def _ns_pids(pid: int) -> list[int]:
+    """The PIDs of process ``pid`` in its PID namespaces, outermost first (``NSpid``)."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("NSpid:"):
+            return [int(p) for p in line.split()[1:]]
+    return [pid]
+
+
+def _kernel_process(km) -> int:
+    """The PID (as this process sees it) of the kernel ``km`` started: inside bwrap, or
+    forked by the pool's zygote (the child of PID 1 of its own namespace, which is
+    ``provisioner.pid`` in the zygote's)."""
+    process = km.provisioner.process
+    if isinstance(process, sandbox.ForkedKernel):
+        init = [p for p in sandbox._descendants(km.zygote.proc.pid) if _ns_pids(p)[-2:] == [process.pid, 1]]
+        assert len(init) == 1, init
+        found = [p for p in sandbox._descendants(init[0]) if _ns_pids(p)[-1] == 2]
+    else:
+        argv = {p: Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")
+                for p in sandbox._descendants(km.provisioner.pid)}
+        found = [p for p, a in argv.items()
+                 if b"vrmath.grading.kernel_main" in a and not a[0].endswith(b"bwrap")]
+    assert len(found) == 1, found
+    return found[0]
+
+
+def _alive(pids: list[int]) -> list[int]:
+    """Those of ``pids`` that still run (not gone, not a zombie)."""
+    out = []
+    for pid in pids:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            out.append(pid)
+    return out
+
+
 def test_pool_is_torn_down_when_grading_fails(kernel_config, tmp_path):
     # killed a moment after they were started, before bwrap has set everything up: the
     # sandboxes' own processes must not survive either
     with pytest.raises(KeyboardInterrupt):
         with KernelPool(kernel_config, cwd="/home/student/pooltest", size=2) as pool:
-            pids = [km.provisioner.pid for km, _ in pool._waiting]
+            tops = [km.provisioner.pid for km, _ in pool._waiting]
+            if pool.zygote is not None:         # forked: the zygote's sandbox and all in it
+                tops = [pool.zygote.proc.pid]
+            pids = tops + [p for t in tops for p in sandbox._descendants(t)]
             raise KeyboardInterrupt
-    assert active_pool() is None and pool.waiting == 0 and len(pids) == 2
-    for pid in pids:
-        with pytest.raises(ProcessLookupError):
-            os.kill(pid, 0)
+    assert active_pool() is None and pool.waiting == 0 and len(pool._waiting) == 0
+    assert pool.launched == 2 and len(pids) >= 2
     time.sleep(0.5)
+    assert not _alive(pids)
     assert not _processes_using(tmp_path / "run")
     assert not any((tmp_path / "run").iterdir())
 
@@ -258,11 +305,7 @@ def test_a_kernel_that_died_waiting_is_replaced(kernel_config, tmp_path):
     with KernelPool(kernel_config, cwd="/home/student/pooltest", size=1) as pool:
         km, kc = pool._waiting[0]
         run_sync(wait_until_ready)(km, kc)
-        argv = {p: Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0")
-                for p in sandbox._descendants(km.provisioner.pid)}
-        kernel = [p for p, a in argv.items() if b"vrmath.grading.kernel_main" in a and not a[0].endswith(b"bwrap")]
-        assert len(kernel) == 1
-        os.kill(kernel[0], signal.SIGKILL)
+        os.kill(_kernel_process(km), signal.SIGKILL)
         time.sleep(0.5)
         out = _text(_run(kernel_config, _notebook("print(6 * 7)"), tmp_path / "a"))
         assert "42" in out and pool.taken == 1 and pool.launched == 3

@@ -7,6 +7,7 @@
 * :mod:`vrmath.grading.integrity` - the runtime audit inside the grading kernel;
 * :mod:`vrmath.grading.execute` - nbgrader's Execute asking that audit around each test;
 * :mod:`vrmath.grading.sandbox` - a bubblewrap-sandboxed grading kernel (a provisioner);
+* :mod:`vrmath.grading.zygote` - sandboxed kernels forked, each isolated, from one pre-imported process;
 * :mod:`vrmath.grading.dask_grading` - one Dask task per submission, the gradebook the client's;
 * :mod:`vrmath.grading.cli` - the ``vrmath-grade ASSIGNMENT`` command.
 

@@ -13,6 +13,10 @@ and its own import statements still run.
 
 Then the runtime audit's guard (:mod:`vrmath.grading.integrity`) takes its snapshot,
 and an import hook refuses the modules named in ``VRMATH_SANDBOX_HIDDEN``.
+
+A kernel forked by a zygote (:mod:`vrmath.grading.zygote`) runs the same steps
+(:func:`limits`, :func:`seed_numba_cache`, :func:`hide`, :func:`boot`), the imports
+already done in the zygote.
 """
 from __future__ import annotations
 
@@ -54,19 +58,31 @@ class _Hidden:
         return None
 
 
-def main() -> None:
-    mem = int(os.environ.pop("VRMATH_SANDBOX_MEMORY", str(3 * 2**30)))
-    _limit(resource.RLIMIT_AS, mem)
+def limits(memory: int) -> None:
+    """The resource limits of a grading kernel: address space ``memory`` bytes, files of
+    64 MiB, no core dumps."""
+    _limit(resource.RLIMIT_AS, memory)
     _limit(resource.RLIMIT_FSIZE, 64 * 2**20)
     _limit(resource.RLIMIT_CORE, 0)
-    warm = os.environ.pop("VRMATH_NUMBA_WARM", "")
+
+
+def seed_numba_cache(warm: str) -> None:
+    """Copy the read-only warm numba cache ``warm`` into the kernel's own cache folder."""
     cache = os.environ.get("NUMBA_CACHE_DIR", "")
     if warm and cache and os.path.isdir(warm):
         shutil.copytree(warm, cache, dirs_exist_ok=True)
-    modules = os.environ.pop("VRMATH_SANDBOX_PRELOAD", "")
-    hidden = [n for n in os.environ.pop("VRMATH_SANDBOX_HIDDEN", "").split(",") if n]
+
+
+def hide(names: str) -> None:
+    """Refuse to import the comma-separated modules ``names`` from now on."""
+    hidden = [n for n in names.split(",") if n]
     if hidden:
         sys.meta_path.insert(0, _Hidden(hidden))
+
+
+def boot(modules: str) -> None:
+    """Initialise ipykernel (arguments in ``sys.argv``), import the comma-separated
+    ``modules``, install the runtime audit's guard and serve until shut down."""
     from ipykernel.kernelapp import IPKernelApp
     sys.argv[0] = "ipykernel_launcher"
     app = IPKernelApp.instance()
@@ -78,6 +94,14 @@ def main() -> None:
     from vrmath.grading.integrity import install
     install(app.shell)
     app.start()
+
+
+def main() -> None:
+    limits(int(os.environ.pop("VRMATH_SANDBOX_MEMORY", str(3 * 2**30))))
+    seed_numba_cache(os.environ.pop("VRMATH_NUMBA_WARM", ""))
+    modules = os.environ.pop("VRMATH_SANDBOX_PRELOAD", "")
+    hide(os.environ.pop("VRMATH_SANDBOX_HIDDEN", ""))
+    boot(modules)
 
 
 if __name__ == "__main__":

@@ -24,16 +24,23 @@ an older score surviving in the gradebook).  A kernel is killed as soon as its n
 is done (it is never used again, so nothing is gained by a polite shutdown).
 
 Speed (a class of 50 on 2 cores): starting a kernel in the sandbox and importing what
-the set-up cell imports costs about a second, more than running the cells.  A
-:class:`KernelPool` starts each notebook's kernel while the previous notebook is graded,
-with the release's set-up imports already done (``preload``); every kernel still grades
-exactly one notebook and is then killed.
+the set-up cell imports costs about 0.9 s of CPU, several times more than running the
+cells of ps1.  A :class:`KernelPool` starts each notebook's kernel while the previous
+notebook is graded, and forks it from a :class:`Zygote` (:mod:`vrmath.grading.zygote`):
+one sandboxed process per pool that has imported ipykernel and the release's set-up
+modules (``preload``) once, each forked kernel set apart in namespaces of its own (fresh
+``/tmp``, ``/dev`` and working folder, no capabilities) before it runs anything.  A
+notebook then costs about 0.7 s of CPU instead of 1.3 s.  Where the machine does not let
+a sandboxed process make user namespaces, the zygote says so and every kernel gets a
+sandbox of its own, as with ``SandboxKernelManager.fork = False``.  Either way every
+kernel grades exactly one notebook and is then killed.
 """
 from __future__ import annotations
 
 import ast
 import asyncio
 import atexit
+import json
 import os
 import shutil
 import signal
@@ -51,12 +58,14 @@ from jupyter_client.manager import AsyncKernelManager
 from jupyter_client.provisioning import LocalProvisioner
 from jupyter_core.utils import run_sync
 from nbclient.util import run_hook
-from traitlets import Float, Int, List, Unicode, default
+from traitlets import Bool, Float, Int, List, Unicode, default
 
 from .assignments import GradedSurface
 from .execute import GuardedExecute, defined_names
+from .zygote import HOLD, STAGED
 
 __all__ = ["SandboxKernelManager", "SandboxExecute", "KernelPool", "LaunchBudget", "active_pool",
+           "Zygote", "ForkedKernel",
            "wait_until_ready", "withheld_vrmath", "bwrap_available", "warm_numba_cache",
            "kept_numba_cache", "warm_view", "cache_root",
            "preload_modules"]
@@ -117,7 +126,6 @@ def withheld_vrmath(dest: Path, graded: GradedSurface) -> Path:
     the sandbox and in its warm-up).
     """
     import hashlib
-    import json
 
     import vrmath
     src = Path(vrmath.__file__).resolve().parent
@@ -146,7 +154,6 @@ def warm_view(warm: Path, vrmath_dir: str | os.PathLike = "") -> str:
     hand).  Hard links in a folder beside the copy, made once; ``warm`` itself when
     nothing is withheld."""
     import hashlib
-    import json
     manifest = Path(vrmath_dir, _MANIFEST) if vrmath_dir else None
     if manifest is None or not manifest.is_file():
         return str(warm)
@@ -248,7 +255,6 @@ def preload_modules(release: Path) -> list[str]:
     """The modules the locked cells of the release's notebooks import at top level (the
     set-up cell's numpy, scipy, vrmath, ...): what a grading kernel may import before
     its notebook runs.  Students' cells are not looked at."""
-    import json
     names: list[str] = []
     for path in sorted(Path(release).rglob("*.ipynb")):
         try:
@@ -306,12 +312,31 @@ class SandboxKernelManager(AsyncKernelManager):
     memory = Int(3 * 2**30, help="address-space limit of the kernel (bytes)").tag(config=True)
     hidden_modules = List(Unicode(), help="modules that cannot be imported while graded "
                                           "(GradedSurface.hidden_modules)").tag(config=True)
+    fork = Bool(True, help="fork the kernels of a KernelPool from one pre-imported process "
+                           "(vrmath.grading.zygote) where the machine allows it").tag(config=True)
+    #: the :class:`Zygote` this manager's kernels are forked from (None: a sandbox each)
+    zygote: Any = None
+
+    def data_files(self, cwd: str) -> list[str]:
+        """The allowed files that exist (and are not links), bound into the kernel's folder."""
+        out = []
+        for name in self.allowed_files:
+            path = os.path.join(self.files_dir or cwd, name)
+            if os.path.isfile(path) and not os.path.islink(path):
+                out.append(name)
+        return out
 
     def _kernel_dir(self) -> Path:
-        base = Path(self.run_dir or tempfile.mkdtemp(prefix="vrmath-sandbox-"))
-        d = base / f"k-{uuid.uuid4().hex[:12]}"
+        d = self.kernels_dir() / f"k-{uuid.uuid4().hex[:12]}"
         d.mkdir(parents=True, mode=0o700)
         return d
+
+    def kernels_dir(self) -> Path:
+        """The folder of the kernels' private folders (nothing else is in it: a zygote's
+        sandbox holds all of it, each forked kernel sees only its own)."""
+        if not self.run_dir and not getattr(self, "_own_run_dir", None):
+            self._own_run_dir = tempfile.mkdtemp(prefix="vrmath-sandbox-")
+        return Path(self.run_dir or self._own_run_dir) / "kernels"
 
     @default("kernel_spec_manager")
     def _sandbox_specs(self) -> KernelSpecManager:
@@ -326,11 +351,20 @@ class SandboxKernelManager(AsyncKernelManager):
             self.ip = str(self._sandbox_dir / "s")
             self.connection_file = str(self._sandbox_dir / "connection.json")
 
-    def _bwrap(self, kernel_cmd: list[str], cwd: str) -> list[str]:
+    def _bwrap(self, kernel_cmd: list[str], cwd: str, zygote: bool = False) -> list[str]:
+        """bwrap's command line for ``kernel_cmd`` in the working folder ``cwd``; for a
+        :mod:`zygote <vrmath.grading.zygote>`, the folder of every kernel's private
+        folder and the data files staged in ``/opt/vrmath-files`` (each forked kernel
+        binds them into its own working folder)."""
         import vrmath
         pkg = Path(vrmath.__file__).resolve().parent
         args = [BWRAP, "--unshare-all", "--die-with-parent", "--new-session",
                 "--cap-drop", "ALL", "--hostname", "grading"]
+        if zygote and os.getuid() == 0:
+            # a forked kernel maps its user into a namespace of its own, which the kernel
+            # refuses for user 0 without capabilities: the zygote runs as another user of
+            # a namespace of its own (the same root outside)
+            args += ["--unshare-user", "--uid", "1000", "--gid", "1000"]
         # mounts apply in order: the empty /tmp must come before every bind below, or it
         # hides a venv, repository or data folder that happens to live under /tmp
         args += ["--proc", "/proc", "--dev", "/dev", "--tmpfs", "/tmp"]
@@ -348,12 +382,11 @@ class SandboxKernelManager(AsyncKernelManager):
             args += ["--ro-bind", self.data_dir, self.data_dir]
         if self.numba_warm and os.path.isdir(self.numba_warm):
             args += ["--ro-bind", warm_view(Path(self.numba_warm), self.vrmath_dir), "/opt/numba-warm"]
-        args += ["--bind", str(self._sandbox_dir), str(self._sandbox_dir),
-                 "--tmpfs", cwd]
-        for name in self.allowed_files:
-            path = os.path.join(self.files_dir or cwd, name)
-            if os.path.isfile(path) and not os.path.islink(path):
-                args += ["--ro-bind", path, os.path.join(cwd, name)]
+        own = self.kernels_dir() if zygote else self._sandbox_dir
+        args += ["--bind", str(own), str(own), "--tmpfs", cwd]
+        for name in self.data_files(cwd):
+            args += ["--ro-bind", os.path.join(self.files_dir or cwd, name),
+                     os.path.join(STAGED if zygote else cwd, name)]
         env = {
             "HOME": "/tmp/home", "IPYTHONDIR": "/tmp/ipython", "MPLCONFIGDIR": "/tmp/mpl",
             "NUMBA_CACHE_DIR": "/tmp/numba-cache", "VRMATH_NUMBA_WARM": "/opt/numba-warm",
@@ -366,6 +399,9 @@ class SandboxKernelManager(AsyncKernelManager):
             env["VRMATH_SANDBOX_PRELOAD"] = ",".join(self.preload)
         if self.hidden_modules:
             env["VRMATH_SANDBOX_HIDDEN"] = ",".join(self.hidden_modules)
+        if zygote:
+            env["VRMATH_SANDBOX_KERNELS"] = str(own)
+            args += ["--dir", HOLD]
         for k, v in env.items():
             args += ["--setenv", k, v]
         # jupyter_client's launcher adds JPY_PARENT_PID; inside the PID namespace that pid
@@ -377,7 +413,20 @@ class SandboxKernelManager(AsyncKernelManager):
             cmd[cmd.index("-m") + 1] = "vrmath.grading.kernel_main"
         return args + cmd
 
-    def _launch_options(self, kernel_cmd: list[str], kw: dict[str, Any]) -> dict[str, Any]:
+    def start_zygote(self) -> "Zygote":
+        """A :class:`Zygote` started with this manager's sandbox (its settings, not its
+        kernel: the manager itself starts nothing)."""
+        self._sandbox_dir = self.kernels_dir()      # what _launch_options binds, made
+        self._sandbox_dir.mkdir(parents=True, exist_ok=True)
+        kw = self._launch_options([sys.executable, "-m", "vrmath.grading.zygote"],
+                                  {"cwd": os.getcwd()}, zygote=True)
+        proc = subprocess.Popen(kw["cmd"], env=kw["env"], cwd=kw["cwd"], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                text=True, start_new_session=True)
+        kernels, self._sandbox_dir = self._sandbox_dir, None
+        return Zygote(proc, kernels)
+
+    def _launch_options(self, kernel_cmd: list[str], kw: dict[str, Any], zygote: bool = False) -> dict[str, Any]:
         """The launch arguments of :class:`SandboxProvisioner`: the command wrapped in bwrap,
         a cleaned environment, the kernel's chatter discarded."""
         cwd = str(kw.get("cwd") or os.getcwd())
@@ -392,7 +441,7 @@ class SandboxKernelManager(AsyncKernelManager):
         # the kernel's own chatter ("To connect another client...") is not the student's
         kw.setdefault("stdout", subprocess.DEVNULL)
         kw.setdefault("stderr", subprocess.DEVNULL)
-        kw["cmd"] = self._bwrap(kernel_cmd, cwd)
+        kw["cmd"] = self._bwrap(kernel_cmd, cwd, zygote)
         return kw
 
 
@@ -424,7 +473,23 @@ class SandboxProvisioner(LocalProvisioner):
         kwargs = await super().pre_launch(**kwargs)
         return km._launch_options(kwargs.pop("cmd"), kwargs)
 
+    async def launch_kernel(self, cmd: list[str], **kwargs: Any) -> Any:
+        """Fork the kernel from the manager's zygote when it has one that forks, else
+        start it in a sandbox of its own."""
+        km = self.parent
+        zygote = getattr(km, "zygote", None)
+        if zygote is None or not zygote.forks or "vrmath.grading.kernel_main" not in cmd:
+            return await super().launch_kernel(cmd, **kwargs)
+        argv = cmd[cmd.index("vrmath.grading.kernel_main") + 1:]
+        cwd = km.sandbox_cwd or str(kwargs.get("cwd") or os.getcwd())
+        self.process = zygote.spawn(argv, cwd, str(km._sandbox_dir), km.data_files(cwd))
+        self.pid, self.pgid, self.cwd = self.process.pid, None, cwd
+        return self.connection_info
+
     async def kill(self, restart: bool = False) -> None:
+        if isinstance(self.process, ForkedKernel):     # PID 1 of its namespace: all of it
+            await super().kill(restart=restart)
+            return
         # jupyter_client kills bwrap's process group; the sandbox's own processes are in a
         # session of their own and die with bwrap only once bwrap has armed
         # --die-with-parent, which a kernel killed right after its start may not have
@@ -447,6 +512,137 @@ class SandboxProvisioner(LocalProvisioner):
         sandbox = getattr(self.parent, "_sandbox_dir", None)
         if not restart and sandbox:
             shutil.rmtree(sandbox, ignore_errors=True)
+            if getattr(self.parent, "zygote", None) is None:
+                _remove_if_empty(Path(sandbox).parent)
+
+
+def _remove_if_empty(folder: Path) -> None:
+    try:
+        folder.rmdir()
+    except OSError:         # not empty (another kernel's folder) or gone
+        pass
+
+
+class Zygote:
+    """The grading process's end of a :mod:`zygote <vrmath.grading.zygote>`: a sandbox
+    that forks pre-imported, isolated kernels (:meth:`SandboxKernelManager.start_zygote`).
+
+    Requests are answered at once and may come from any thread (one at a time)."""
+
+    def __init__(self, proc: subprocess.Popen, kernels: Path | None = None) -> None:
+        import threading
+        self.proc = proc
+        self.kernels = kernels          #: the folder of its kernels' folders
+        self._lock = threading.Lock()
+        self._hello: dict[str, Any] | None = None
+
+    def _read(self) -> dict[str, Any]:
+        line = self.proc.stdout.readline() if self.proc.stdout else ""
+        if not line:
+            raise OSError("the grading zygote has stopped")
+        return json.loads(line)
+
+    def ready(self) -> dict[str, Any]:
+        """The zygote's first line (waits for it): ``fork`` says whether it can fork
+        isolated kernels here, ``error`` why not."""
+        with self._lock:
+            if self._hello is None:
+                try:
+                    self._hello = self._read()
+                except (OSError, ValueError) as e:
+                    self._hello = {"fork": False, "error": str(e)}
+        return self._hello
+
+    @property
+    def forks(self) -> bool:
+        return bool(self.ready().get("fork")) and self.proc.poll() is None
+
+    def request(self, **req: Any) -> dict[str, Any]:
+        self.ready()
+        with self._lock:
+            if self.proc.poll() is not None or self.proc.stdin is None:
+                raise OSError("the grading zygote has stopped")
+            self.proc.stdin.write(json.dumps(req) + "\n")
+            self.proc.stdin.flush()
+            answer = self._read()
+        if "error" in answer:
+            raise OSError(answer["error"])
+        return answer
+
+    def spawn(self, argv: list[str], cwd: str, kdir: str, files: Sequence[str]) -> "ForkedKernel":
+        """A kernel started with ``argv`` (ipykernel's arguments) in ``cwd``, its sockets in
+        ``kdir``, the staged data files ``files`` bound into ``cwd``."""
+        staged = {name: os.path.join(STAGED, name) for name in files}
+        pid = self.request(op="spawn", argv=list(argv), cwd=cwd, kdir=kdir, files=staged)["pid"]
+        return ForkedKernel(self, int(pid))
+
+    def close(self) -> None:
+        """Stop the zygote and every kernel it forked."""
+        if self.proc.poll() is None:
+            try:
+                with self._lock:
+                    if self.proc.stdin:
+                        self.proc.stdin.write('{"op": "exit"}\n')
+                        self.proc.stdin.close()
+                self.proc.wait(5)
+            except (OSError, ValueError, subprocess.TimeoutExpired):
+                pass
+        if self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, signal.SIGKILL)
+            except OSError:
+                pass
+            self.proc.wait()
+        for stream in (self.proc.stdin, self.proc.stdout):
+            try:
+                if stream:
+                    stream.close()
+            except OSError:
+                pass
+        if self.kernels is not None:
+            _remove_if_empty(self.kernels)
+
+
+class ForkedKernel:
+    """A kernel forked by a :class:`Zygote`, as much of :class:`subprocess.Popen` as
+    jupyter_client's :class:`LocalProvisioner` uses."""
+
+    stdin = stdout = stderr = None
+
+    def __init__(self, zygote: Zygote, pid: int) -> None:
+        self.zygote = zygote
+        self.pid = pid
+        self.returncode: int | None = None
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            try:
+                self.returncode = self.zygote.request(op="poll", pid=self.pid)["status"]
+            except OSError:                  # the zygote is gone, and its kernels with it
+                self.returncode = -signal.SIGKILL
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        import time
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.poll() is None:
+            if end is not None and time.monotonic() > end:
+                raise subprocess.TimeoutExpired(f"kernel {self.pid}", timeout)
+            time.sleep(0.01)
+        return self.returncode
+
+    def send_signal(self, sig: int) -> None:
+        if self.poll() is None:
+            try:
+                self.zygote.request(op="signal", pid=self.pid, sig=int(sig))
+            except OSError:
+                pass
+
+    def kill(self) -> None:
+        self.send_signal(signal.SIGKILL)
+
+    def terminate(self) -> None:
+        self.send_signal(signal.SIGTERM)
 
 
 async def wait_until_ready(km: Any, kc: Any, timeout: float = 60.0) -> None:
@@ -546,8 +742,11 @@ class KernelPool:
 
     def __init__(self, config: Any, cwd: str, kernel_name: str = "python3", size: int = 1,
                  budget: LaunchBudget | None = None,
-                 extra_arguments: Sequence[str] = ("--HistoryManager.hist_file=:memory:",)) -> None:
+                 extra_arguments: Sequence[str] = ("--HistoryManager.hist_file=:memory:",),
+                 fork: bool = True) -> None:
         self.config = config
+        self.fork = fork
+        self.zygote: Zygote | None = None
         self.cwd = cwd
         self.kernel_name = kernel_name
         self.size = max(0, int(size))
@@ -582,6 +781,9 @@ class KernelPool:
         self._closed = True
         while self._waiting:
             self._kill(*self._waiting.popleft())
+        zygote, self.zygote = self.zygote, None
+        if zygote is not None:
+            zygote.close()
         atexit.unregister(self.close)
 
     @property
@@ -593,9 +795,22 @@ class KernelPool:
         return not self._closed and (not kernel_name or kernel_name == self.kernel_name)
 
     # -- kernels ----------------------------------------------------------------------
+    def start_zygote(self) -> Zygote | None:
+        """The pool's :class:`Zygote` (started on first call, if the pool forks); it is
+        used once it says it can fork isolated kernels here."""
+        if self.fork and self.zygote is None and not self._closed:
+            km = SandboxKernelManager(kernel_name=self.kernel_name, config=self.config,
+                                      sandbox_cwd=self.cwd)
+            if not km.fork:
+                self.fork = False
+                return None
+            self.zygote = km.start_zygote()
+        return self.zygote
+
     def _launch(self) -> tuple[Any, Any]:
         km = SandboxKernelManager(kernel_name=self.kernel_name, config=self.config,
                                   sandbox_cwd=self.cwd)
+        km.zygote = self.start_zygote()
         run_sync(km.start_kernel)(extra_arguments=list(self.extra_arguments))
         self.launched += 1
         try:
