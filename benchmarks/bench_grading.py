@@ -6,8 +6,10 @@ the mutants of the test catalogue, so the notebooks run their real tests):
 * plain nbgrader autograde (no sandbox, one process, one batch): the peer;
 * ``vrmath-grade``'s pipeline (audit, sandboxed autograde, penalties; no feedback, which the
   peer does not do either) with its default ``--jobs 2`` (the grading process and a local
-  Dask cluster of one worker, which joins once it is up), and with ``--jobs 1`` (the
-  grading process alone);
+  Dask cluster of one worker, which joins once it is up), with ``--jobs 1`` (the grading
+  process alone), and with ``--jobs 2`` and ``SandboxKernelManager.fork = False`` (every
+  kernel started in a bwrap of its own instead of forked from a zygote, as on a machine
+  without nested user namespaces);
 * scaling: a Dask scheduler with 1, then 2 ``dask worker`` processes, each worker and its
   sandboxed kernels held to a core of its own (``sched_setaffinity`` before the worker
   starts; bubblewrap's children inherit it), so one worker cannot use the second core as an
@@ -162,11 +164,16 @@ def main() -> int:
         assert out["success"], out.get("error")
         rows.append(("nbgrader autograde, one batch (peer)", plain, os.getloadavg()[0]))
 
-        for jobs, name in ((2, "vrmath-grade, sandbox, --jobs 2: + local Dask worker (default)"),
-                           (1, "vrmath-grade, sandbox, --jobs 1 (in the grading process)")):
+        from traitlets.config import Config
+        unforked = Config()
+        unforked.merge(cfg)
+        unforked.SandboxKernelManager.fork = False
+        for jobs, c, name in ((2, cfg, "vrmath-grade, sandbox, --jobs 2: + local Dask worker (default)"),
+                              (1, cfg, "vrmath-grade, sandbox, --jobs 1 (in the grading process)"),
+                              (2, unforked, "vrmath-grade, sandbox, --jobs 2, a bwrap per kernel (fork off)")):
             shutil.rmtree(grading / "autograded", ignore_errors=True)
             t = time.perf_counter()
-            res = grade_assignment(PS1, root=REPO, students=students, overrides=cfg, progress=False,
+            res = grade_assignment(PS1, root=REPO, students=students, overrides=c, progress=False,
                                    feedback=False, timeout=TIMEOUT, jobs=jobs)
             rows.append((name, time.perf_counter() - t, os.getloadavg()[0]))
             _check(res)

@@ -9,13 +9,16 @@ apart from the zygote and from every other kernel before it runs anything:
 
 * its own user, mount, PID, IPC and network namespaces (a process of one kernel cannot
   name, signal, trace or read another's: a process in another user namespace holds no
-  capability over it);
-* a fresh, empty ``/tmp`` (its ``HOME``, IPython and numba folders) and working folder,
-  the release's data files bound read-only into it, and of the folder of kernel sockets
-  only its own;
-* then every capability dropped and ``no_new_privs`` set, so it cannot undo those mounts;
-  the zygote's control pipe closed (standard streams on ``/dev/null``); the resource
-  limits of a booted kernel; the random generators re-seeded.
+  capability over it); the kernel is the child of that PID namespace's first process
+  (:func:`_init`), as it is of bubblewrap's, so its own signals reach it;
+* a fresh, empty ``/tmp`` (its ``HOME``, IPython and numba folders), ``/dev`` and
+  working folder, with what the sandbox bound there bound again (a virtual environment
+  under ``/tmp``, the devices) and the release's data files read-only; of the folder of
+  kernel sockets only its own;
+* then every capability dropped and ``no_new_privs`` set, so it cannot undo those mounts
+  (nor from a user namespace of its own: inherited mounts are locked there); the
+  zygote's control pipe closed (standard streams on ``/dev/null``); the resource limits
+  of a booted kernel; the random generators re-seeded.
 
 Then it initialises ipykernel, imports the set-up modules the zygote did not (display
 libraries, which must see the kernel's environment), installs the runtime audit's guard
@@ -43,7 +46,7 @@ import os
 import re
 import signal
 import sys
-from typing import Any
+from typing import Any, Callable
 
 # clone(2) and mount(2) flags (linux/sched.h, linux/mount.h)
 _NEWNS, _NEWUSER, _NEWPID, _NEWIPC, _NEWNET = 0x20000, 0x10000000, 0x20000000, 0x08000000, 0x40000000
@@ -253,8 +256,10 @@ def _kernel(req: dict[str, Any], state: dict[str, Any]) -> None:
         os._exit(code)
 
 
-def _spawn(req: dict[str, Any], state: dict[str, Any]) -> int:
-    """Fork a kernel for ``req``; its PID as the zygote sees it."""
+def _fork_isolated(run: Callable[[], None]) -> int:
+    """Fork a process in namespaces of its own (:func:`_enter_namespaces`; PID 1 there)
+    that calls ``run`` (which must not return); its PID as the zygote sees it.  The
+    zygote is its parent (a subreaper: the process in between exits at once)."""
     read, write = os.pipe()
     first = os.fork()
     if first == 0:                     # in the child: never back in the zygote's loop
@@ -262,10 +267,9 @@ def _spawn(req: dict[str, Any], state: dict[str, Any]) -> int:
             os.close(read)
             _enter_namespaces()
             pid = os.fork()
-            if pid == 0:               # PID 1 of its namespaces
+            if pid == 0:
                 os.close(write)
-                _silence()
-                _kernel(req, state)
+                run()
             os.write(write, str(pid).encode())
             os._exit(0)
         except BaseException as e:  # noqa: BLE001 - reported through the pipe
@@ -282,38 +286,41 @@ def _spawn(req: dict[str, Any], state: dict[str, Any]) -> int:
     return int(answer)
 
 
+def _spawn(req: dict[str, Any], state: dict[str, Any]) -> int:
+    """Fork a kernel for ``req``; its namespace's PID 1 as the zygote sees it."""
+    def run() -> None:
+        _silence()
+        _kernel(req, state)
+    return _fork_isolated(run)
+
+
 def _probe(state: dict[str, Any]) -> str:
-    """Empty string if a kernel can be isolated here, else why not (a kernel folder
-    and a working folder like a real kernel's are made for the probe and removed)."""
+    """Empty string if a kernel can be isolated here, else why not (a kernel folder like
+    a real kernel's is made for the probe and removed)."""
     import shutil
     kdir = os.path.join(state["kernels"], f"probe-{os.getpid()}")
     os.makedirs(kdir, exist_ok=True)
     read, write = os.pipe()
-    pid = os.fork()
-    if pid == 0:
-        os.close(read)
+
+    def run() -> None:
         try:
-            _enter_namespaces()
-            child = os.fork()
-            if child == 0:
-                try:
-                    _isolate(state["cwd"], kdir, {})
-                    os._exit(0 if not os.listdir(state["cwd"]) else 3)
-                except BaseException as e:  # noqa: BLE001
-                    os.write(write, str(e).encode())
-                    os._exit(2)
-            _, status = os.waitpid(child, 0)
-            os._exit(os.waitstatus_to_exitcode(status))
-        except BaseException as e:  # noqa: BLE001
+            _isolate(state["cwd"], kdir, {})
+            os._exit(0 if not os.listdir(state["cwd"]) else 3)
+        except BaseException as e:  # noqa: BLE001 - the reason is the answer
             os.write(write, str(e).encode())
             os._exit(2)
-    os.close(write)
-    with os.fdopen(read, "rb") as f:
-        why = f.read().decode()
-    _, status = os.waitpid(pid, 0)
-    shutil.rmtree(kdir, ignore_errors=True)
-    if os.waitstatus_to_exitcode(status) != 0:
-        return why or f"the isolation probe exited with {os.waitstatus_to_exitcode(status)}"
+    try:
+        pid = _fork_isolated(run)
+        os.close(write)
+        with os.fdopen(read, "rb") as f:
+            why = f.read().decode()
+        code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+    except OSError as e:
+        why, code = str(e), 2
+    finally:
+        shutil.rmtree(kdir, ignore_errors=True)
+    if code != 0:
+        return why or f"the isolation probe exited with {code}"
     return ""
 
 
