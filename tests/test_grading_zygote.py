@@ -12,8 +12,8 @@ could try against the other, the zygote and its own sandbox:
 * undoing its own mounts, also from a user namespace of its own (mounts made by a more
   privileged namespace are locked), capabilities, ``no_new_privs``, the zygote's control
   pipe (its standard streams are ``/dev/null``);
-* a zygote that cannot fork isolated kernels on this machine: the pool starts one
-  sandbox per kernel instead;
+* a zygote that cannot fork isolated kernels on this machine, or never answers (killed
+  after its start-up time): the pool starts one sandbox per kernel instead;
 * the scores, statuses and findings of a class (correct, wrong, cheating and hanging
   submissions) are the same with forked kernels and with one sandbox each.
 """
@@ -214,6 +214,26 @@ def test_a_zygote_that_cannot_fork_leaves_each_kernel_a_sandbox_of_its_own(tmp_p
         finally:
             pool.discard(km, kc)
     assert refusing.wait(5) is not None
+
+
+def test_a_zygote_that_never_answers_is_killed_and_kernels_still_start(tmp_path):
+    c = Config()
+    c.SandboxKernelManager.run_dir = str(tmp_path / "run")
+    silent = subprocess.Popen([sys.executable, "-c", "import time\ntime.sleep(120)"],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                              start_new_session=True)
+    pool = KernelPool(c, cwd="/home/student/ps", size=1)
+    pool.zygote = zygote = Zygote(silent)
+    zygote.start_timeout = 1.0
+    with pool:
+        km, kc = pool.take()
+        try:
+            assert isinstance(km.provisioner.process, subprocess.Popen)
+            assert _run(kc, "print(6 * 7)").strip() == "42"
+        finally:
+            pool.discard(km, kc)
+    assert silent.wait(5) is not None
+    assert zygote.ready()["fork"] is False and "did not answer within 1 s" in zygote.ready()["error"]
 
 
 def test_a_class_grades_the_same_forked_and_one_sandbox_each(tmp_path):

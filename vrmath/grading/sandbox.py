@@ -536,11 +536,27 @@ class Zygote:
         self._lock = threading.Lock()
         self._hello: dict[str, Any] | None = None
 
-    def _read(self) -> dict[str, Any]:
-        line = self.proc.stdout.readline() if self.proc.stdout else ""
+    #: seconds the zygote gets to import and probe, and to answer a request
+    start_timeout = 120.0
+    answer_timeout = 60.0
+
+    def _read(self, timeout: float) -> dict[str, Any]:
+        import select
+        stream = self.proc.stdout
+        # one line per answer, read whole: nothing is left buffered between answers
+        if stream is None or not select.select([stream], [], [], timeout)[0]:
+            self._kill()
+            raise OSError(f"the grading zygote did not answer within {timeout:g} s")
+        line = stream.readline()
         if not line:
             raise OSError("the grading zygote has stopped")
         return json.loads(line)
+
+    def _kill(self) -> None:
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except OSError:
+            pass
 
     def ready(self) -> dict[str, Any]:
         """The zygote's first line (waits for it): ``fork`` says whether it can fork
@@ -548,8 +564,9 @@ class Zygote:
         with self._lock:
             if self._hello is None:
                 try:
-                    self._hello = self._read()
+                    self._hello = self._read(self.start_timeout)
                 except (OSError, ValueError) as e:
+                    self._kill()
                     self._hello = {"fork": False, "error": str(e)}
         return self._hello
 
@@ -564,7 +581,7 @@ class Zygote:
                 raise OSError("the grading zygote has stopped")
             self.proc.stdin.write(json.dumps(req) + "\n")
             self.proc.stdin.flush()
-            answer = self._read()
+            answer = self._read(self.answer_timeout)
         if "error" in answer:
             raise OSError(answer["error"])
         return answer
@@ -588,10 +605,7 @@ class Zygote:
             except (OSError, ValueError, subprocess.TimeoutExpired):
                 pass
         if self.proc.poll() is None:
-            try:
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            except OSError:
-                pass
+            self._kill()
             self.proc.wait()
         for stream in (self.proc.stdin, self.proc.stdout):
             try:
