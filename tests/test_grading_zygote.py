@@ -196,44 +196,40 @@ def test_each_forked_kernel_starts_from_the_zygote_not_from_the_last_student(poo
     assert second[:2] != first                       # re-seeded: not the zygote's sequence
 
 
-def test_a_zygote_that_cannot_fork_leaves_each_kernel_a_sandbox_of_its_own(tmp_path):
+def _grade_beside(stand_in: subprocess.Popen, tmp_path: Path, start_timeout: float = 120.0) -> Zygote:
+    """Run a notebook's kernel from a pool whose zygote is ``stand_in``: it must get a
+    sandbox of its own (a Popen, not a forked kernel) and work."""
     assert bwrap_available()
     c = Config()
     c.SandboxKernelManager.run_dir = str(tmp_path / "run")
+    pool = KernelPool(c, cwd="/home/student/ps", size=1)
+    pool.zygote = zygote = Zygote(stand_in)
+    zygote.start_timeout = start_timeout
+    with pool:
+        km, kc = pool.take()
+        try:
+            assert isinstance(km.provisioner.process, subprocess.Popen)
+            assert _run(kc, "print(6 * 7)").strip() == "42"
+        finally:
+            pool.discard(km, kc)
+    assert stand_in.wait(5) is not None               # stopped with the pool, or killed
+    return zygote
+
+
+def test_a_zygote_that_cannot_fork_leaves_each_kernel_a_sandbox_of_its_own(tmp_path):
     refusing = subprocess.Popen(
         [sys.executable, "-c", "import json, sys\nprint(json.dumps({'ready': True, 'fork': False, "
          "'error': 'no user namespaces here'}), flush=True)\nsys.stdin.read()"],
         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-    pool = KernelPool(c, cwd="/home/student/ps", size=1)
-    pool.zygote = Zygote(refusing)
-    with pool:
-        km, kc = pool.take()
-        try:
-            assert isinstance(km.provisioner.process, subprocess.Popen)
-            assert _run(kc, "print(6 * 7)").strip() == "42"
-        finally:
-            pool.discard(km, kc)
-    assert refusing.wait(5) is not None
+    assert _grade_beside(refusing, tmp_path).ready()["error"] == "no user namespaces here"
 
 
 def test_a_zygote_that_never_answers_is_killed_and_kernels_still_start(tmp_path):
-    c = Config()
-    c.SandboxKernelManager.run_dir = str(tmp_path / "run")
     silent = subprocess.Popen([sys.executable, "-c", "import time\ntime.sleep(120)"],
                               stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                               start_new_session=True)
-    pool = KernelPool(c, cwd="/home/student/ps", size=1)
-    pool.zygote = zygote = Zygote(silent)
-    zygote.start_timeout = 1.0
-    with pool:
-        km, kc = pool.take()
-        try:
-            assert isinstance(km.provisioner.process, subprocess.Popen)
-            assert _run(kc, "print(6 * 7)").strip() == "42"
-        finally:
-            pool.discard(km, kc)
-    assert silent.wait(5) is not None
-    assert zygote.ready()["fork"] is False and "did not answer within 1 s" in zygote.ready()["error"]
+    hello = _grade_beside(silent, tmp_path, start_timeout=1.0).ready()
+    assert hello["fork"] is False and "did not answer within 1 s" in hello["error"]
 
 
 def test_a_class_grades_the_same_forked_and_one_sandbox_each(tmp_path):
