@@ -25,6 +25,7 @@ import os
 import resource
 import shutil
 import sys
+from typing import Any
 
 
 def _limit(which: int, value: int) -> None:
@@ -96,12 +97,22 @@ def boot(modules: str) -> None:
     app.start()
 
 
+def settings() -> dict[str, Any]:
+    """What the sandbox tells its kernel in the environment, taken out of it (the
+    notebook does not see it): ``memory`` limit, ``warm`` numba cache, ``preload`` and
+    ``hidden`` modules (comma separated)."""
+    return {"memory": int(os.environ.pop("VRMATH_SANDBOX_MEMORY", str(3 * 2**30))),
+            "warm": os.environ.pop("VRMATH_NUMBA_WARM", ""),
+            "preload": os.environ.pop("VRMATH_SANDBOX_PRELOAD", ""),
+            "hidden": os.environ.pop("VRMATH_SANDBOX_HIDDEN", "")}
+
+
 def main() -> None:
-    limits(int(os.environ.pop("VRMATH_SANDBOX_MEMORY", str(3 * 2**30))))
-    seed_numba_cache(os.environ.pop("VRMATH_NUMBA_WARM", ""))
-    modules = os.environ.pop("VRMATH_SANDBOX_PRELOAD", "")
-    hide(os.environ.pop("VRMATH_SANDBOX_HIDDEN", ""))
-    boot(modules)
+    given = settings()
+    limits(given["memory"])
+    seed_numba_cache(given["warm"])
+    hide(given["hidden"])
+    boot(given["preload"])
 
 
 if __name__ == "__main__":

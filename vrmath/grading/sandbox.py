@@ -416,14 +416,13 @@ class SandboxKernelManager(AsyncKernelManager):
     def start_zygote(self) -> "Zygote":
         """A :class:`Zygote` started with this manager's sandbox (its settings, not its
         kernel: the manager itself starts nothing)."""
-        self._sandbox_dir = self.kernels_dir()      # what _launch_options binds, made
-        self._sandbox_dir.mkdir(parents=True, exist_ok=True)
+        kernels = self.kernels_dir()
+        kernels.mkdir(parents=True, exist_ok=True)
         kw = self._launch_options([sys.executable, "-m", "vrmath.grading.zygote"],
                                   {"cwd": os.getcwd()}, zygote=True)
         proc = subprocess.Popen(kw["cmd"], env=kw["env"], cwd=kw["cwd"], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                 text=True, start_new_session=True)
-        kernels, self._sandbox_dir = self._sandbox_dir, None
         return Zygote(proc, kernels)
 
     def _launch_options(self, kernel_cmd: list[str], kw: dict[str, Any], zygote: bool = False) -> dict[str, Any]:
@@ -431,7 +430,7 @@ class SandboxKernelManager(AsyncKernelManager):
         a cleaned environment, the kernel's chatter discarded."""
         cwd = str(kw.get("cwd") or os.getcwd())
         if self.sandbox_cwd:        # bwrap itself starts in the kernel's private folder
-            cwd, kw["cwd"] = self.sandbox_cwd, str(self._sandbox_dir)
+            cwd, kw["cwd"] = self.sandbox_cwd, str(self.kernels_dir() if zygote else self._sandbox_dir)
         env = dict(kw.get("env") or os.environ)
         for key in list(env):
             if key.startswith(("JPY_", "JUPYTER_", "NBGRADER_DB", "VRMATH_GRADING")) or key in ("PWD",):

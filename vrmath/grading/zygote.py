@@ -345,11 +345,9 @@ def main() -> None:
     null = os.open(os.devnull, os.O_RDWR)
     for fd in (0, 1):                  # nothing the imports print reaches the protocol
         os.dup2(null, fd)
-    memory = int(os.environ.pop("VRMATH_SANDBOX_MEMORY", str(3 * 2**30)))
-    state = {"memory": memory, "warm": os.environ.pop("VRMATH_NUMBA_WARM", ""),
-             "preload": os.environ.pop("VRMATH_SANDBOX_PRELOAD", ""),
-             "kernels": os.environ.pop("VRMATH_SANDBOX_KERNELS", ""), "cwd": os.getcwd()}
-    kernel_main.hide(os.environ.pop("VRMATH_SANDBOX_HIDDEN", ""))
+    state = {**kernel_main.settings(), "kernels": os.environ.pop("VRMATH_SANDBOX_KERNELS", ""),
+             "cwd": os.getcwd()}
+    kernel_main.hide(state["hidden"])
     _libc.prctl(_PR_SET_CHILD_SUBREAPER, 1, 0, 0, 0)   # forked kernels stay our children
     import ipykernel.kernelapp  # noqa: F401 - the point of the zygote
     early = ",".join(n for n in state["preload"].split(",")
